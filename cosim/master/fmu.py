@@ -1,0 +1,339 @@
+"""Any FMI 2.0 or 3.0 Co-Simulation FMU as a participant, through FMPy.
+
+FMPy provides two layers: its high-level methods (``setReal(vrs, values)``)
+build ctypes arrays on every call, and its ``fmi2SetReal(c, vr, nvr, value)``
+style methods are the C API one to one. The hot path here uses the second
+with ctypes arrays made once and bound to numpy buffers, so one exchange
+costs a few C calls and no allocation.
+
+Ports: the FMU's inputs and outputs of type Real/Float64, then Integer/Int32,
+then Boolean, each in modelDescription order; integers and booleans travel as
+float64 (rounded / nonzero on the way in). Parameters are set by name before
+initialisation; an unknown name lists the valid ones.
+
+Errors: a status above warning from any call becomes :class:`FMUError` naming
+the participant, the call, the simulated time and the FMU's last logged
+messages. A missing or corrupt file, a model-exchange-only FMU, and an FMU
+without a binary for this platform are FMUErrors raised by the constructor.
+"""
+from __future__ import annotations
+
+import collections
+import ctypes
+import hashlib
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import FMUError, InputError
+from cosim.master.participant import Participant, Port
+
+_REAL = {"Real", "Float64", "Float32"}
+_INT = {"Integer", "Int32", "Int64", "Int16", "Int8", "UInt32", "UInt64", "UInt16", "UInt8", "Enumeration"}
+_BOOL = {"Boolean"}
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+def fmu_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_description(path):
+    """fmpy's model description of ``path``, with file problems as FMUError."""
+    import fmpy
+    path = Path(path)
+    if not path.is_file():
+        raise FMUError(f"FMU {path} does not exist")
+    if not zipfile.is_zipfile(path):
+        raise FMUError(f"{path} is not an FMU (not a zip archive)")
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises bare Exceptions for malformed files
+        raise FMUError(f"{path} is not a readable FMU: {exc}") from None
+    if md.fmiVersion not in ("2.0", "3.0"):
+        raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported; use an FMI 2.0 or 3.0 FMU")
+    if md.coSimulation is None:
+        raise FMUError(f"{path} has no co-simulation interface (model exchange only); "
+                       "export it as a co-simulation FMU")
+    platforms = fmpy.supported_platforms(str(path))
+    here = fmpy.platform if md.fmiVersion == "2.0" else fmpy.platform_tuple
+    if here not in platforms:
+        raise FMUError(f"{path} has binaries for {', '.join(platforms) or 'no platform'}, "
+                       f"not for this machine ({here})")
+    return md
+
+
+class FMUParticipant(Participant):
+    """An FMI 2.0/3.0 CS FMU stepped by the master.
+
+    Parameters
+    ----------
+    path : path-like
+        The .fmu file.
+    name : str
+        Participant name (default: the model name).
+    step_ns : int
+        Communication step (ns).
+    parameters : mapping name -> value, optional
+        Start values set before initialisation (parameters or inputs).
+    """
+
+    def __init__(self, path, name: str | None = None, *, step_ns: int, parameters=None):
+        import fmpy
+        from fmpy import fmi2, fmi3
+        self.path = Path(path)
+        md = read_description(self.path)
+        self.model_description = md
+        self.fmi_version = md.fmiVersion
+        self.name = name or md.modelName
+        self.step_ns = int(step_ns)
+        self.sha256 = fmu_sha256(self.path)
+        self.token = md.guid if md.fmiVersion == "2.0" else md.instantiationToken
+        self.messages: collections.deque[str] = collections.deque(maxlen=20)
+
+        variables = md.modelVariables
+        self._by_name = {v.name: v for v in variables}
+        groups = {}
+        for causality in ("input", "output"):
+            for kind, types in (("real", _REAL), ("int", _INT), ("bool", _BOOL)):
+                groups[causality, kind] = [v for v in variables if v.causality == causality and v.type in types]
+        self._groups = groups
+        self.inputs = tuple(_port(v, md) for k in ("real", "int", "bool") for v in groups["input", k])
+        self.outputs = tuple(_port(v, md) for k in ("real", "int", "bool") for v in groups["output", k])
+        self.feedthrough = _has_feedthrough(md)
+        self.parameters = dict(parameters or {})
+        self._check_parameters()
+
+        self._unzipdir = fmpy.extract(str(self.path))
+        kwargs = dict(guid=self.token, unzipDirectory=self._unzipdir,
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            if self.fmi_version == "2.0":
+                self._fmu = fmi2.FMU2Slave(**kwargs)
+            else:
+                kwargs["instantiationToken"] = kwargs.pop("guid")
+                self._fmu = fmi3.FMU3Slave(**kwargs)
+        except Exception as exc:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise FMUError(f"{self.path}: cannot load its binary: {exc}") from None
+        self._instantiated = False
+        self._bind_buffers()
+
+    # -- setup --------------------------------------------------------------------------
+    def _check_parameters(self) -> None:
+        settable = {v.name for v in self.model_description.modelVariables
+                    if v.causality in ("parameter", "input") and v.variability != "constant"}
+        unknown = sorted(set(self.parameters) - settable)
+        if unknown:
+            raise InputError(f"{self.name}: unknown parameter(s) {unknown}; valid: {sorted(settable)}")
+
+    def _bind_buffers(self) -> None:
+        g = self._groups
+        self._in = {k: np.zeros(len(g["input", k])) for k in ("real", "int", "bool")}
+        self._out = {k: np.zeros(len(g["output", k])) for k in ("real", "int", "bool")}
+        self._vr = {key: (ctypes.c_uint32 * len(vs))(*[v.valueReference for v in vs]) for key, vs in g.items()}
+        n_in_real = len(g["input", "real"])
+        n_out_real = len(g["output", "real"])
+        self._split_in = (n_in_real, n_in_real + len(g["input", "int"]))
+        self._split_out = (n_out_real, n_out_real + len(g["output", "int"]))
+        self._c_in_real = self._in["real"].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._c_out_real = self._out["real"].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        int_type = ctypes.c_int32
+        self._c_in_int = (int_type * len(g["input", "int"]))()
+        self._c_out_int = (int_type * len(g["output", "int"]))()
+        bool_type = ctypes.c_int32 if self.fmi_version == "2.0" else ctypes.c_bool
+        self._c_in_bool = (bool_type * len(g["input", "bool"]))()
+        self._c_out_bool = (bool_type * len(g["output", "bool"]))()
+
+    def _logger(self):
+        from fmpy import fmi2, fmi3
+        if self.fmi_version == "2.0":
+            def log(env, instance, status, category, message):
+                self._record(status, category, message)
+            callbacks = fmi2.fmi2CallbackFunctions()
+            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(log)
+            callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
+            callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
+            try:
+                from fmpy.logging import addLoggerProxy
+                addLoggerProxy(ctypes.byref(callbacks))   # formats the C varargs
+            except Exception:
+                pass
+            self._callbacks = callbacks
+            return callbacks
+
+        def log3(env, status, category, message):
+            self._record(status, category, message)
+        self._log3 = log3
+        return log3
+
+    def _record(self, status, category, message) -> None:
+        def text(b):
+            return b.decode("utf-8", "replace") if isinstance(b, bytes) else str(b)
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        self.messages.append(f"[{label}] {text(category)}: {text(message)}")
+
+    def initialize(self, start_ns: int) -> None:
+        fmu = self._fmu
+        t0 = start_ns / 1e9
+        try:
+            if self.fmi_version == "2.0":
+                fmu.instantiate(callbacks=self._logger(), loggingOn=True)
+                self._instantiated = True
+                fmu.setupExperiment(startTime=t0)
+                self._set_start_values()
+                fmu.enterInitializationMode()
+                fmu.exitInitializationMode()
+                self._f_set_real, self._f_get_real = fmu.fmi2SetReal, fmu.fmi2GetReal
+                self._f_get_int, self._f_get_bool = fmu.fmi2GetInteger, fmu.fmi2GetBoolean
+                self._f_set_int, self._f_set_bool = fmu.fmi2SetInteger, fmu.fmi2SetBoolean
+                self._f_step = fmu.fmi2DoStep
+            else:
+                fmu.instantiate(loggingOn=True, logMessage=self._logger())
+                self._instantiated = True
+                self._set_start_values()
+                fmu.enterInitializationMode(startTime=t0)
+                fmu.exitInitializationMode()
+                self._f_set_real, self._f_get_real = fmu.fmi3SetFloat64, fmu.fmi3GetFloat64
+                self._f_get_int, self._f_get_bool = fmu.fmi3GetInt32, fmu.fmi3GetBoolean
+                self._f_set_int, self._f_set_bool = fmu.fmi3SetInt32, fmu.fmi3SetBoolean
+                self._f_step = fmu.fmi3DoStep
+                self._flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
+        except Exception as exc:
+            raise self._error("initialisation", start_ns, exc) from None
+        self._component = fmu.component
+        self._t_ns = start_ns
+
+    def _set_start_values(self) -> None:
+        fmu = self._fmu
+        for name, value in self.parameters.items():
+            v = self._by_name[name]
+            vr = [v.valueReference]
+            if v.type in _REAL:
+                fmu.setReal(vr, [float(value)]) if self.fmi_version == "2.0" else fmu.setFloat64(vr, [float(value)])
+            elif v.type in _BOOL:
+                fmu.setBoolean(vr, [bool(value)])
+            else:
+                fmu.setInteger(vr, [int(value)]) if self.fmi_version == "2.0" else fmu.setInt32(vr, [int(value)])
+
+    def initial_inputs(self) -> np.ndarray:
+        """Start values of the inputs (what unconnected inputs keep)."""
+        out = []
+        for k in ("real", "int", "bool"):
+            for v in self._groups["input", k]:
+                start = self.parameters.get(v.name, v.start)
+                if start in (None, ""):
+                    out.append(0.0)
+                elif isinstance(start, str) and start.lower() in ("true", "false"):
+                    out.append(1.0 if start.lower() == "true" else 0.0)
+                else:
+                    out.append(float(start))
+        return np.array(out)
+
+    # -- the hot path -------------------------------------------------------------------
+    def set_inputs(self, values: np.ndarray) -> None:
+        a, b = self._split_in
+        try:
+            if a:
+                self._in["real"][:] = values[:a]
+                self._f_set_real(self._component, self._vr["input", "real"], a, self._c_in_real, *self._n(a))
+            if b > a:
+                self._c_in_int[:] = [int(round(x)) for x in values[a:b]]
+                self._f_set_int(self._component, self._vr["input", "int"], b - a, self._c_in_int, *self._n(b - a))
+            if len(values) > b:
+                self._c_in_bool[:] = [bool(x) for x in values[b:]]
+                self._f_set_bool(self._component, self._vr["input", "bool"], len(values) - b, self._c_in_bool,
+                                 *self._n(len(values) - b))
+        except Exception as exc:
+            raise self._error("setting inputs", self._t_ns, exc) from None
+
+    def get_outputs(self, out: np.ndarray) -> None:
+        a, b = self._split_out
+        try:
+            if a:
+                self._f_get_real(self._component, self._vr["output", "real"], a, self._c_out_real, *self._n(a))
+                out[:a] = self._out["real"]
+            if b > a:
+                self._f_get_int(self._component, self._vr["output", "int"], b - a, self._c_out_int, *self._n(b - a))
+                out[a:b] = self._c_out_int
+            if len(out) > b:
+                self._f_get_bool(self._component, self._vr["output", "bool"], len(out) - b, self._c_out_bool,
+                                 *self._n(len(out) - b))
+                out[b:] = self._c_out_bool
+        except Exception as exc:
+            raise self._error("reading outputs", self._t_ns, exc) from None
+
+    def _n(self, n: int) -> tuple:
+        # FMI 3 getters/setters take the number of values after the buffer
+        return () if self.fmi_version == "2.0" else (n,)
+
+    def do_step(self, t_ns: int, dt_ns: int) -> None:
+        try:
+            if self.fmi_version == "2.0":
+                self._f_step(self._component, t_ns / 1e9, dt_ns / 1e9, 1)
+            else:
+                f = self._flags
+                self._f_step(self._component, t_ns / 1e9, dt_ns / 1e9, True, ctypes.byref(f[0]),
+                             ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(f[3]))
+                if f[1].value:
+                    raise FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
+        except FMUError:
+            raise
+        except Exception as exc:
+            raise self._error("doStep", t_ns, exc) from None
+        self._t_ns = t_ns + dt_ns
+
+    # -- end ----------------------------------------------------------------------------
+    def terminate(self) -> None:
+        fmu = getattr(self, "_fmu", None)
+        if fmu is not None and self._instantiated:
+            try:
+                fmu.terminate()
+            except Exception:
+                pass   # terminating after an error may fail; freeing must still happen
+            try:
+                fmu.freeInstance()
+            except Exception:
+                pass
+            self._instantiated = False
+        if getattr(self, "_unzipdir", None):
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def _error(self, what: str, t_ns: int, exc: Exception) -> FMUError:
+        log = "; ".join(self.messages) if self.messages else "no message logged"
+        return FMUError(f"{self.name}: {what} failed at t = {t_ns * 1e-9:.6f} s ({exc}); FMU log: {log}")
+
+    def describe(self) -> dict:
+        md = self.model_description
+        return {"fmu.path": str(self.path), "fmu.sha256": self.sha256, "fmu.fmi_version": md.fmiVersion,
+                "fmu.guid": str(self.token), "fmu.model_name": md.modelName or "",
+                "fmu.generation_tool": md.generationTool or "",
+                **{f"fmu.parameter.{k}": repr(v) for k, v in self.parameters.items()}}
+
+    def model_description_xml(self) -> bytes:
+        with zipfile.ZipFile(self.path) as z:
+            return z.read("modelDescription.xml")
+
+
+def _port(v, md) -> Port:
+    unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None) or ""
+    return Port(v.name, unit or "", v.description or "")
+
+
+def _has_feedthrough(md) -> bool:
+    """Whether any output may depend on an input at the same instant (conservative)."""
+    inputs = {id(v) for v in md.modelVariables if v.causality == "input"}
+    if not inputs:
+        return False
+    for unknown in md.outputs or []:
+        deps = unknown.dependencies
+        if deps is None or any(id(d) in inputs for d in deps):
+            return True
+    return False

@@ -1,0 +1,63 @@
+"""A participant that plays a table of values against time (no inputs).
+
+Rows are held from their time until the next row's (zero-order hold); the
+last row holds forever. Used for reference signals computed before the run,
+such as desired leg directions along a planned path.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.errors import InputError
+from cosim.master.participant import Participant, Port
+
+
+class TableSource(Participant):
+    """Outputs ``values[j]`` for ``times_ns[j] <= t < times_ns[j+1]``.
+
+    Parameters
+    ----------
+    outputs : sequence of Port
+    times_ns : array of int, shape (m,), increasing, first 0
+    values : array, shape (m, len(outputs))
+    step_ns : int
+    """
+
+    def __init__(self, name: str, outputs, times_ns, values, step_ns: int):
+        self.name = name
+        self.outputs = tuple(outputs)
+        self.times_ns = np.asarray(times_ns, dtype=np.int64)
+        self.values = np.asarray(values, dtype=float)
+        if self.values.shape != (len(self.times_ns), len(self.outputs)):
+            raise InputError(f"{name}: values must be ({len(self.times_ns)}, {len(self.outputs)}), "
+                             f"got {self.values.shape}")
+        if len(self.times_ns) == 0 or self.times_ns[0] != 0 or np.any(np.diff(self.times_ns) <= 0):
+            raise InputError(f"{name}: times must start at 0 and increase")
+        self.step_ns = int(step_ns)
+        self._row = 0
+        self._t = 0
+
+    def initialize(self, start_ns: int) -> None:
+        self._row = 0
+        self._t = start_ns
+
+    def set_inputs(self, values: np.ndarray) -> None:
+        pass
+
+    def get_outputs(self, out: np.ndarray) -> None:
+        times, row = self.times_ns, self._row
+        while row + 1 < len(times) and times[row + 1] <= self._t:
+            row += 1
+        self._row = row
+        out[:] = self.values[row]
+
+    def do_step(self, t_ns: int, dt_ns: int) -> None:
+        self._t = t_ns + dt_ns
+
+
+def constant_source(name: str, outputs, values, step_ns: int) -> TableSource:
+    """A source that outputs the same values at all times."""
+    return TableSource(name, outputs, [0], np.asarray(values, dtype=float)[None, :], step_ns)
+
+
+__all__ = ["TableSource", "constant_source", "Port"]

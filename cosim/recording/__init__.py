@@ -1,0 +1,1 @@
+"""MCAP recording of runs (the recorder) and reading logs back (the reader)."""

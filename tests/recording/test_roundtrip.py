@@ -1,0 +1,107 @@
+"""Record real MCAP files through the recorder and read them back."""
+import numpy as np
+import pytest
+
+from cosim.errors import InputError, LogError
+from cosim.master import Execution, System
+from cosim.recording.reader import read_log
+from cosim.recording.recorder import Recorder
+from tests.master.fakes import Gain, Integrator
+
+
+def run_recorded(path, duration_ns=200_000_000, plant_step=500_000, **kw):
+    plant, ctrl = Integrator(step_ns=plant_step), Gain(step_ns=1_000_000)
+    system = System([plant, ctrl], ["plant.x -> controller.x", "controller.u -> plant.u"])
+    rec = Recorder(path, metadata={"scenario": {"goal": [0.0, -0.25, -0.7]}}, attachments=[
+        ("scenario.toml", "application/toml", b"goal = [0.0, -0.25, -0.7]\n")], **kw)
+    result = Execution(system, [rec]).run(duration_ns)
+    return result, plant
+
+
+def test_every_signal_comes_back_exactly_at_its_own_rate(tmp_path):
+    path = tmp_path / "run.mcap"
+    result, plant = run_recorded(path)
+    log = read_log(path)
+    assert not log.truncated and log.problems == []
+    x = log["plant"]
+    assert x.ports == ["x"] and x.units == ["m"]
+    # plant at 0.5 ms, controller at 1 ms, both including the final point at 0.2 s
+    assert len(x) == 401 and len(log["controller"]) == 201
+    np.testing.assert_array_equal(np.diff(x.t_ns), 500_000)
+    expected = (1 - 5e-3) ** (np.arange(401) // 2) * np.where(np.arange(401) % 2, 1 - 2.5e-3, 1.0)
+    np.testing.assert_allclose(x["x"], expected, rtol=1e-12)
+    np.testing.assert_allclose(log["controller"]["u"], -5.0 * x["x"][::2], rtol=1e-15)
+    assert log.json_metadata("scenario")["goal"] == [0.0, -0.25, -0.7]
+    assert log.attachments["scenario.toml"].startswith(b"goal")
+    assert any("run ended" in e.message for e in log.events)
+    assert log.metadata["result"]["stop_reason"] == "completed"
+
+
+def test_messages_decode_with_an_independent_ros2_decoder(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoders
+    from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
+    path = tmp_path / "run.mcap"
+    run_recorded(path, duration_ns=20_000_000)
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[Ros2Decoders(), ProtobufDecoders()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        schemas = {s.name for s in summary.schemas.values()}
+        assert {"quattro_cosim/msg/Plant", "quattro_cosim/msg/Controller", "foxglove.Log"} <= schemas
+        xs = [m.x for _, _, _, m in reader.iter_decoded_messages(topics=["/plant"])]
+    assert len(xs) == 41 and xs[0] == 1.0
+
+
+def test_a_log_cut_mid_chunk_reads_what_was_flushed(tmp_path):
+    path = tmp_path / "run.mcap"
+    run_recorded(path, duration_ns=3_000_000_000, flush_every_s=0.5)
+    whole = read_log(path)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    log = read_log(cut)
+    assert log.truncated and log.problems
+    n = len(log["plant"])
+    assert 0 < n < len(whole["plant"])
+    np.testing.assert_array_equal(log["plant"].values, whole["plant"].values[:n])
+
+
+def test_foreign_and_missing_files_are_clear_errors(tmp_path):
+    from mcap.writer import Writer
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/imu", "json", sid)
+        w.add_message(cid, 0, b"{}", 0)
+        w.finish()
+    with pytest.raises(LogError, match="not a quattro-cosim log.*topics: /imu"):
+        read_log(other)
+    with pytest.raises(LogError, match="does not exist"):
+        read_log(tmp_path / "nope.mcap")
+    text = tmp_path / "notes.mcap"
+    text.write_text("hello")
+    with pytest.raises(LogError, match="not an MCAP file"):
+        read_log(text)
+
+
+def test_unwritable_output_path_is_input_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(InputError, match="cannot write the log"):
+        Recorder(blocker / "run.mcap")
+
+
+def test_a_fault_leaves_a_valid_log_with_the_fault_recorded(tmp_path):
+    path = tmp_path / "fault.mcap"
+    plant, ctrl = Integrator(), Gain(fail_at_ns=50_000_000)
+    system = System([plant, ctrl], ["plant.x -> controller.x", "controller.u -> plant.u"])
+    result = Execution(system, [Recorder(path)]).run(200_000_000)
+    assert result.faulted
+    log = read_log(path)
+    assert not log.truncated
+    assert log["plant"].t_ns[-1] == 50_000_000
+    errors = [e for e in log.events if e.level == "error"]
+    assert errors and "failed on purpose" in errors[0].message and errors[0].t_ns == 50_000_000
