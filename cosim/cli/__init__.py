@@ -16,7 +16,7 @@ import sys
 from cosim.errors import CosimError
 
 # verb modules, in the order `cosim --help` lists them
-_MODULES = ["kinematics"]
+_MODULES = ["kinematics", "run"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,58 @@
+"""``cosim run``: one scenario, with a progress bar and a summary."""
+from __future__ import annotations
+
+import sys
+
+from cosim.cli._common import add_json, mm, print_json
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("run", help="co-simulate a scenario and record it to MCAP",
+                              description="Run a scenario (TOML): the MuJoCo plant against the controller FMU, "
+                                          "every signal recorded to an MCAP log. Exit status 0 when the run "
+                                          "completed, 1 when it stopped on a fault or diverged, 2 on bad input.")
+    p.add_argument("scenario", help="scenario file, e.g. scenarios/sim1_legs13.toml")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (TOML value), e.g. --set legs=[1,2] --set noise.seed=3")
+    p.add_argument("-o", "--output", help="log path (default: the scenario's output key)")
+    p.add_argument("--no-record", action="store_true", help="run without writing a log")
+    add_json(p)
+    p.set_defaults(handler=_run)
+
+
+def _run(args) -> int:
+    from cosim import scenario, simulation
+    s = scenario.load(args.scenario, args.set)
+    bar = _progress_bar(s.duration, enabled=sys.stderr.isatty() and not args.json)
+    try:
+        summary = simulation.run(s, record=not args.no_record, output=args.output,
+                                 progress=(lambda t_ns: bar.update_to(t_ns * 1e-9)) if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    if args.json:
+        print_json(summary.as_json())
+    else:
+        P = summary.final_position
+        print(f"scenario        {summary.scenario} (legs {','.join(map(str, summary.legs))})")
+        print(f"final position  ({mm(P[0])}, {mm(P[1])}, {mm(P[2])}) mm")
+        print(f"final error     {mm(summary.final_error_m)} mm from the goal "
+              f"({'converged' if summary.converged else 'not converged'})")
+        print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
+        print(f"log             {summary.log or '(not recorded)'}")
+        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall)")
+    if summary.stop_reason == "interrupted":
+        return 130
+    return summary.exit_status
+
+
+def _progress_bar(total_s: float, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    class Bar(tqdm):
+        def update_to(self, t_s):
+            self.update(min(t_s, self.total) - self.n)
+    return Bar(total=total_s, unit="s", unit_scale=False, desc="simulated", leave=False,
+               bar_format="{desc} {n:.2f}/{total:.2f} s |{bar}| {elapsed} elapsed, {remaining} left")

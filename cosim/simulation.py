@@ -1,0 +1,164 @@
+"""One run of the study: a scenario made into a system and stepped.
+
+The system (see docs/cosimulation.md for the picture)::
+
+    reference --u_d--> controller FMU --qdot_cmd--> plant (MuJoCo)
+                           ^   ^                      |  |
+                           |   +------------q---------+  |
+                           +--u-- measurement <---u------+
+
+* plant: the MuJoCo Quattro, stepping at ``plant_timestep``;
+* measurement: normalised, optionally noisy leg directions, sampled at the
+  controller period (feedthrough: the sample at t_k sees the plant at t_k);
+* reference: desired leg directions u_d from the inverse kinematics of the
+  desired position, a step or a straight line, precomputed at the period;
+* controller: the FMU, stepping on the grid gcd(period, latency) so that
+  every sample and every output change falls on a communication point.
+
+This module knows the Quattro; the master it drives does not.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.master import Connection, Execution, System
+from cosim.master.faults import InputFault
+from cosim.master.measurement import DirectionMeasurement
+from cosim.master.monitor import Bound, DivergenceMonitor
+from cosim.master.participant import Port, ports
+from cosim.master.sources import TableSource
+from cosim.scenario import Scenario
+
+#: the box the platform must stay in (m); beyond it the run has diverged
+WORKSPACE_BOX = ((-0.8, 0.8), (-0.8, 0.8), (-1.25, -0.2))
+#: loop-closure residual beyond which the plant's constraints have blown up (m)
+RESIDUAL_LIMIT_M = 1e-3
+#: platform rotation beyond which the rigid-platform model has broken down (rad)
+TILT_LIMIT_RAD = math.radians(5.0)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What ``cosim run`` prints. SI units."""
+
+    scenario: str
+    legs: list
+    goal: list
+    final_position: list
+    final_error_m: float
+    converged: bool
+    stop_reason: str
+    faulted: bool
+    log: str | None
+    real_time_factor: float
+    sim_time_s: float
+    wall_s: float
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+    @property
+    def exit_status(self) -> int:
+        return 1 if self.faulted else 0
+
+
+def reference_table(s: Scenario):
+    """Times (ns) and rows [u_d (12), P_d (3)] of the desired trajectory, at the controller period."""
+    from cosim.kinematics import inverse_kinematics, leg_directions
+    start, goal = np.array(s.start), np.array(s.goal)
+    if s.trajectory == "step":
+        P = goal[None, :]
+        times = np.array([0], dtype=np.int64)
+    else:
+        n = max(1, math.ceil(s.trajectory_seconds * 1e9 / s.period_ns))
+        times = np.arange(n + 1, dtype=np.int64) * s.period_ns
+        frac = np.minimum(times * 1e-9 / s.trajectory_seconds, 1.0)
+        P = start + frac[:, None] * (goal - start)
+    q = inverse_kinematics(P)    # a straight line between reachable points can leave the workspace
+    u_d = leg_directions(P, q)
+    return times, np.concatenate([u_d.reshape(len(P), 12), P], axis=1)
+
+
+REFERENCE_PORTS = ports("u_d", "1", (4, 3), "desired leg direction") + (
+    Port("P_d.x", "m", "desired platform position"), Port("P_d.y", "m", "desired platform position"),
+    Port("P_d.z", "m", "desired platform position"))
+
+
+def controller_parameters(s: Scenario) -> dict:
+    params = {"lambda": s.lam, "sample_period": s.controller_period, "latency": s.latency}
+    for leg in range(1, 5):
+        params[f"observe[{leg}]"] = leg in s.legs
+    if s.sigma_threshold is not None:
+        params["sigma_threshold"] = s.sigma_threshold
+    return params
+
+
+def build(s: Scenario, *, record: bool = True, output: str | Path | None = None, quiet: bool = False):
+    """The system, observers and manipulators of a scenario.
+
+    Returns (system, observers, manipulators, plant, log_path or None).
+    """
+    from cosim.fmu import ensure_fmu
+    from cosim.master.fmu import FMUParticipant
+    from cosim.plant import QuattroPlant
+
+    plant = QuattroPlant(start=s.start, params={**s.plant, "timestep_s": s.plant_timestep}, name="plant")
+    measurement = DirectionMeasurement(step_ns=s.period_ns, kind=s.noise_kind,
+                                       angle_rad=math.radians(s.noise_angle_deg), seed=s.noise_seed)
+    times, rows = reference_table(s)
+    reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
+    fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu(s.fmi_version, quiet=quiet)
+    controller = FMUParticipant(fmu_path, "controller", step_ns=s.controller_step_ns,
+                                parameters=controller_parameters(s))
+    connections = []
+    for i in range(1, 5):
+        for j in range(1, 4):
+            connections.append(Connection("plant", f"u[{i},{j}]", "measurement", f"u[{i},{j}]"))
+            connections.append(Connection("measurement", f"u[{i},{j}]", "controller", f"u[{i},{j}]"))
+            connections.append(Connection("reference", f"u_d[{i},{j}]", "controller", f"u_d[{i},{j}]"))
+        connections.append(Connection("plant", f"q[{i}]", "controller", f"q[{i}]"))
+        connections.append(Connection("controller", f"qdot_cmd[{i}]", "plant", f"qdot_cmd[{i}]"))
+    system = System([plant, measurement, reference, controller], connections)
+
+    bounds = [Bound("plant", f"P.{axis}", lo, hi, "platform left the workspace")
+              for axis, (lo, hi) in zip("xyz", WORKSPACE_BOX)]
+    bounds += [Bound("plant", "residual", -1.0, RESIDUAL_LIMIT_M, "loop-closure constraints blew up"),
+               Bound("plant", "tilt", -1.0, TILT_LIMIT_RAD, "platform rotated")]
+    observers = [DivergenceMonitor(bounds, every_ns=s.period_ns)]
+    manipulators = []
+    if s.fault:
+        f = s.fault
+        manipulators.append(InputFault(str(f["target"]), str(f["input"]), int(round(float(f["time"]) * 1e9)),
+                                       float(f.get("value", math.nan)), str(f.get("mode", "set"))))
+    log_path = None
+    if record:
+        from cosim.recording.recorder import Recorder
+        log_path = Path(output) if output else s.output_path
+        attachments = [("controller/modelDescription.xml", "application/xml", controller.model_description_xml())]
+        if s.source:
+            attachments.insert(0, ("scenario.toml", "application/toml", s.source.encode()))
+        metadata = {"scenario": s.as_dict()}
+        if manipulators:
+            metadata["faults"] = {f"fault{i}": m.describe() for i, m in enumerate(manipulators)}
+        observers.append(Recorder(log_path, metadata=metadata, attachments=attachments, scene=plant,
+                                  scene_rate_hz=s.scene_rate))
+    return system, observers, manipulators, plant, log_path
+
+
+def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: bool = False) -> RunSummary:
+    """Build and run a scenario; the summary says how it ended."""
+    system, observers, manipulators, plant, log_path = build(s, record=record, output=output, quiet=quiet)
+    execution = Execution(system, observers, manipulators, progress=progress)
+    result = execution.run(s.duration_ns)
+    P = np.array([system.outputs[system.signal("plant", f"P.{a}")] for a in "xyz"])
+    error = float(np.linalg.norm(P - np.array(s.goal)))
+    converged = (not result.faulted) and bool(np.isfinite(error)) and error <= s.tolerance
+    return RunSummary(scenario=s.name, legs=list(s.legs), goal=list(s.goal), final_position=P.tolist(),
+                      final_error_m=error, converged=converged, stop_reason=result.stop_reason,
+                      faulted=result.faulted, log=str(log_path) if log_path else None,
+                      real_time_factor=result.real_time_factor, sim_time_s=result.t_end_ns * 1e-9,
+                      wall_s=result.wall_s)

@@ -1,0 +1,69 @@
+from pathlib import Path
+
+import pytest
+
+from cosim import scenario
+from cosim.errors import ScenarioError
+
+SCENARIOS = sorted(Path(__file__).resolve().parents[1].joinpath("scenarios").glob("sim*.toml"))
+BASE = {"start": [0.1, 0.04, -0.93], "goal": [0.0, -0.25, -0.7], "legs": [1, 3], "duration": 1.0}
+
+
+def test_the_papers_runs_ship_and_validate():
+    names = {p.stem for p in SCENARIOS}
+    assert {"sim1_legs12", "sim1_legs13", "sim2_legs12", "sim2_legs13", "sim2_legs1234",
+            "sim2_legs1234_noise10"} <= names
+    for path in SCENARIOS:
+        s = scenario.load(path)
+        assert s.lam == 5.0 and s.start == (0.1, 0.04, -0.93)
+    s = scenario.load(SCENARIOS[0])
+    assert s.period_ns == 1_000_000 and s.plant_step_ns == 500_000 and s.controller_step_ns == 1_000_000
+
+
+def test_defaults_overrides_and_integer_time(tmp_path):
+    s = scenario.from_mapping(BASE, name="x")
+    assert s.lam == 5.0 and s.trajectory == "step" and s.noise_kind == "none"
+    assert s.output_path == Path("logs/x.mcap")
+    path = tmp_path / "a.toml"
+    path.write_text('start = [0.1, 0.04, -0.93]\ngoal = [0, -0.25, -0.7]\nlegs = [1, 3]\nduration = 1.0\n')
+    s = scenario.load(path, ["latency=0.0005", "noise.kind=white", "noise.seed=4", "legs=[1,2,3]"])
+    assert s.latency_ns == 500_000 and s.controller_step_ns == 500_000
+    assert s.noise_kind == "white" and s.noise_seed == 4 and s.legs == (1, 2, 3)
+    assert s.with_values(**{"noise.seed": 9}).noise_seed == 9
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"speed": 2}, "unknown scenario key.*speed.*valid: start"),
+    ({"noise.colour": "pink"}, "unknown scenario key.*noise.colour"),
+    ({"legs": [1]}, "1 leg"),
+    ({"legs": [1, 7]}, "unknown leg 7"),
+    ({"goal": [0.0, 0.0, -2.0]}, "goal: platform position .* out of reach of leg 1"),
+    ({"start": [1.0, 1.0, -0.5]}, "start: .* out of reach"),
+    ({"controller_period": 0.0012}, "not an integer multiple of plant_timestep"),
+    ({"latency": 0.001}, "latency 0.001 s must be at least 0 and below controller_period"),
+    ({"latency": 0.00025}, "latency .* not an integer multiple of plant_timestep"),
+    ({"lambda": -1}, "lambda must be finite and > 0"),
+    ({"noise.kind": "pink"}, "noise.kind must be one of none, white, constant"),
+    ({"trajectory": "spline"}, "trajectory must be 'step' or 'line'"),
+    ({"duration": "long"}, "duration must be a number"),
+    ({"start": [0.1, 0.04]}, "three finite numbers"),
+    ({"fmi_version": 1}, "fmi_version must be 2 or 3"),
+])
+def test_bad_scenarios_name_the_key(change, message):
+    data = {**BASE, **change}
+    nested = scenario._nest(data)
+    with pytest.raises(ScenarioError, match=message):
+        scenario.from_mapping(nested)
+
+
+def test_missing_keys_and_files(tmp_path):
+    with pytest.raises(ScenarioError, match="lacks required key.*goal"):
+        scenario.from_mapping({k: v for k, v in BASE.items() if k != "goal"})
+    with pytest.raises(ScenarioError, match="does not exist"):
+        scenario.load(tmp_path / "none.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("start = [0.1,\n")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        scenario.load(bad)
+    with pytest.raises(ScenarioError, match="expected key=value"):
+        scenario.parse_overrides(["lambda"])
