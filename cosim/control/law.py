@@ -16,8 +16,10 @@ Steps, for the observed legs O (2 to 4 of them):
    N^T = U S V^T, N^T+ ~ V diag(s / (s^2 + mu^2)) U^T with
    mu^2 = sigma_t^2 (1 - (s_min / sigma_t)^2) when s_min < sigma_t, else 0.
    The damping is zero away from singularities, so the law is exactly the
-   paper's there, and it grows smoothly to mu = sigma_t as s_min -> 0,
-   bounding |tau_p| by lambda |E| / (2 sigma_t) instead of lambda |E| / s_min.
+   paper's there, and it grows smoothly to mu = sigma_t as s_min -> 0.
+   Every singular value s >= s_min then has s^2 + mu^2 >= sigma_t^2, so the
+   gain s / (s^2 + mu^2) of every direction is at most 1 / sigma_t:
+   |tau_p| <= lambda |E| / sigma_t always, instead of lambda |E| / s_min.
 5. qdot_cmd = J_inv tau_p, J_inv row i = u_i^T / (l1 u_i . v_perp_i) (eq. 9).
 
 Invalid input (non-finite values, a direction that is not unit to within
@@ -81,11 +83,14 @@ def control_law(u, u_d, q, observe, lam: float = 5.0, geometry: Geometry = DEFAU
     obs = np.asarray(observe, dtype=bool)
     if u.shape != (4, 3) or u_d.shape != (4, 3) or q.shape != (4,) or obs.shape != (4,):
         raise InputError("control law: u and u_d must be (4, 3), q and observe (4,)")
+    if not (np.isfinite(lam) and lam > 0):
+        raise InputError(f"control law: lambda must be positive, got {lam!r}")
+    if not (np.isfinite(sigma_threshold) and sigma_threshold > 0):
+        raise InputError(f"control law: sigma_threshold must be positive, got {sigma_threshold!r}")
     idx = np.flatnonzero(obs)
     if len(idx) < 2:
         raise InputError(f"control law: {len(idx)} observed leg(s); observe at least 2")
-    if not (np.all(np.isfinite(u[idx])) and np.all(np.isfinite(u_d[idx])) and np.all(np.isfinite(q))
-            and np.isfinite(lam)):
+    if not (np.all(np.isfinite(u[idx])) and np.all(np.isfinite(u_d[idx])) and np.all(np.isfinite(q))):
         raise InputError("control law: non-finite input")
     for name, w in (("u", u), ("u_d", u_d)):
         norms = np.linalg.norm(w[idx], axis=-1)

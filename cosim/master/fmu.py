@@ -111,8 +111,10 @@ class FMUParticipant(Participant):
         self._check_parameters()
 
         self._unzipdir = fmpy.extract(str(self.path))
+        # unique in the process: FMI 2 log messages are routed back by it
+        self._instance_name = f"{self.name}@{id(self):x}"
         kwargs = dict(guid=self.token, unzipDirectory=self._unzipdir,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self._instance_name)
         try:
             if self.fmi_version == "2.0":
                 self._fmu = fmi2.FMU2Slave(**kwargs)
@@ -152,21 +154,12 @@ class FMUParticipant(Participant):
         self._c_out_bool = (bool_type * len(g["output", "bool"]))()
 
     def _logger(self):
-        from fmpy import fmi2, fmi3
+        from fmpy import fmi2
         if self.fmi_version == "2.0":
-            def log(env, instance, status, category, message):
-                self._record(status, category, message)
-            callbacks = fmi2.fmi2CallbackFunctions()
-            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(log)
-            callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
-            callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
-            try:
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(callbacks))   # formats the C varargs
-            except Exception:
-                pass
-            self._callbacks = callbacks
-            return callbacks
+            # fmpy formats FMI 2's C varargs in one process-wide proxy that calls the last
+            # Python logger installed, so one shared callback routes by instance name
+            _FMI2_ROUTES[self._instance_name.encode()] = self
+            return _fmi2_callbacks(fmi2)
 
         def log3(env, status, category, message):
             self._record(status, category, message)
@@ -302,6 +295,7 @@ class FMUParticipant(Participant):
             except Exception:
                 pass
             self._instantiated = False
+        _FMI2_ROUTES.pop(getattr(self, "_instance_name", "").encode(), None)
         if getattr(self, "_unzipdir", None):
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
@@ -320,6 +314,30 @@ class FMUParticipant(Participant):
     def model_description_xml(self) -> bytes:
         with zipfile.ZipFile(self.path) as z:
             return z.read("modelDescription.xml")
+
+
+_FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}
+_FMI2_CALLBACKS = []
+
+
+def _fmi2_callbacks(fmi2):
+    """The one FMI 2 callback structure of the process, created on first use."""
+    if not _FMI2_CALLBACKS:
+        def log(env, instance, status, category, message):
+            target = _FMI2_ROUTES.get(instance if isinstance(instance, bytes) else str(instance).encode())
+            if target is not None:
+                target._record(status, category, message)
+        callbacks = fmi2.fmi2CallbackFunctions()
+        callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
+        callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(callbacks))   # formats the C varargs
+        except Exception:
+            pass
+        _FMI2_CALLBACKS.append(callbacks)
+    return _FMI2_CALLBACKS[0]
 
 
 def _port(v, md) -> Port:
