@@ -9,6 +9,7 @@ import sys
 import numpy as np
 
 from cosim.errors import InputError
+from cosim.jsonable import to_jsonable  # noqa: F401 - re-exported for the verb modules
 from cosim.kinematics import parse_legs
 
 
@@ -45,23 +46,6 @@ def add_pose(parser: argparse.ArgumentParser, what: str = "platform position") -
 
 def add_json(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON (SI units)")
-
-
-def to_jsonable(obj):
-    """numpy arrays and scalars to lists and floats; NaN to null."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return None if not math.isfinite(float(obj)) else float(obj)
-    return obj
 
 
 def print_json(obj) -> None:

@@ -1,0 +1,158 @@
+"""Accuracy maps: the worst platform error of eq. 21 over a horizontal plane (paper, fig. 4).
+
+The map is a square grid centred on the z axis at height z. Points the
+Quattro does not reach, or reaches only on its boundary (a Type 1
+configuration, where M^T does not exist), are NaN. Arrays are indexed ``[iy, ix]``: rows follow y, columns x
+(as ``numpy.meshgrid(x, y)`` and as an image is drawn).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import InputError
+from cosim.kinematics import ALL_LEG_SETS, DEFAULT_GEOMETRY, max_position_error, parse_legs, reach_margin
+
+
+@dataclass(frozen=True)
+class AccuracyMap:
+    """One or more accuracy maps on a common grid.
+
+    Attributes
+    ----------
+    x, y : ndarray, shape (n,)
+        Grid coordinates (m).
+    z : float
+        Height of the plane (m).
+    phi_rad : float
+        Cone half-angle of the direction errors (rad).
+    leg_sets : tuple of tuple of int
+        The observed leg sets, one map each.
+    max_error_m : ndarray, shape (n_sets, n, n)
+        Worst position error (m), ``[set, iy, ix]``; NaN where unreachable.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: float
+    phi_rad: float
+    leg_sets: tuple[tuple[int, ...], ...]
+    max_error_m: np.ndarray
+
+    @property
+    def reachable(self) -> np.ndarray:
+        """(n, n) bool: the Quattro reaches the grid point."""
+        return np.isfinite(self.max_error_m[0])
+
+    def for_legs(self, legs) -> np.ndarray:
+        """The (n, n) map of one leg set."""
+        return self.max_error_m[self.leg_sets.index(parse_legs(legs))]
+
+    def as_json(self) -> dict:
+        """{"x", "y", "z", "phi_rad", "max_error_m"} for one set (rows by y, columns by x; None where
+        unreachable); for several sets "max_error_m" is replaced by "maps": [{"legs", "max_error_m"}]."""
+        def grid(a):
+            return [[None if not math.isfinite(v) else v for v in row] for row in a.tolist()]
+        out = {"x": self.x.tolist(), "y": self.y.tolist(), "z": self.z, "phi_rad": self.phi_rad,
+               "layout": "max_error_m[iy][ix]: rows indexed by y, columns by x; null where unreachable"}
+        if len(self.leg_sets) == 1:
+            out["legs"] = list(self.leg_sets[0])
+            out["max_error_m"] = grid(self.max_error_m[0])
+        else:
+            out["maps"] = [{"legs": list(legs), "max_error_m": grid(m)}
+                           for legs, m in zip(self.leg_sets, self.max_error_m)]
+        return out
+
+    def save_npz(self, path) -> Path:
+        """x, y, z, phi_rad, legs (n_sets, 4; 0-padded), max_error_m (n_sets, n, n) to an NPZ file."""
+        legs = np.zeros((len(self.leg_sets), 4), dtype=int)
+        for k, s in enumerate(self.leg_sets):
+            legs[k, :len(s)] = s
+        np.savez_compressed(path, x=self.x, y=self.y, z=self.z, phi_rad=self.phi_rad, legs=legs,
+                            max_error_m=self.max_error_m)
+        return Path(path)
+
+    def save_csv(self, path) -> Path:
+        """Long format: x_m, y_m, then one column per leg set (m); empty where unreachable."""
+        X, Y = np.meshgrid(self.x, self.y)
+        cols = [X.ravel(), Y.ravel()] + [m.ravel() for m in self.max_error_m]
+        header = "x_m,y_m," + ",".join("max_error_m_legs_" + "".join(map(str, s)) for s in self.leg_sets)
+        lines = [header]
+        for row in np.stack(cols, axis=-1):
+            lines.append(",".join("" if not math.isfinite(v) else f"{v:.9g}" for v in row))
+        Path(path).write_text(f"# eq. 21 worst position error at z = {self.z} m, phi = {self.phi_rad} rad\n"
+                              + "\n".join(lines) + "\n")
+        return Path(path)
+
+
+#: reach margin (1 - |gamma| / R of every leg) below which a point counts as unreachable
+_MARGIN = 1e-9
+
+
+def _inside(P, geometry):
+    return np.all(reach_margin(P, geometry) > _MARGIN, axis=-1)
+
+
+def reach_extent(z: float, geometry=DEFAULT_GEOMETRY, resolution: float = 0.005) -> float:
+    """Half-width (m) of the smallest square about the z axis holding every reachable point at height z.
+
+    Raises InputError when no point of the plane is reachable.
+    """
+    r_max = geometry.l1 + geometry.l2 + geometry.r_A          # nothing is reachable beyond this radius
+    x = np.arange(-r_max, r_max + resolution, resolution)
+    X, Y = np.meshgrid(x, x)
+    ok = _inside(np.stack([X, Y, np.full_like(X, z)], axis=-1), geometry)
+    if not ok.any():
+        raise InputError(f"no platform position at z = {z} m is reachable; the workspace spans roughly "
+                         f"z = -{geometry.l1 + geometry.l2:.2f} to {geometry.l2 - geometry.l1:.2f} m below "
+                         "the base")
+    half = max(np.abs(X[ok]).max(), np.abs(Y[ok]).max()) + resolution
+    return math.ceil(half / 0.01) * 0.01
+
+
+def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: int = 201,
+                 extent: float | None = None, geometry=DEFAULT_GEOMETRY) -> AccuracyMap:
+    """Worst platform error of eq. 21 over the plane at height z, for one or more leg sets.
+
+    Parameters
+    ----------
+    leg_sets : leg set, list of leg sets, or "all"
+        ``(1, 2)``, ``[(1, 2), (1, 3)]`` or ``"all"`` (the 11 sets).
+    z : float
+        Height of the plane (m, base frame; negative below the base).
+    phi_rad : float
+        Cone half-angle of each observed direction's error (rad).
+    grid : int
+        Points along each axis (>= 2).
+    extent : float, optional
+        Half-width of the square (m); default :func:`reach_extent`.
+
+    Returns
+    -------
+    AccuracyMap
+    """
+    if isinstance(leg_sets, str) and leg_sets == "all":
+        sets = ALL_LEG_SETS
+    elif isinstance(leg_sets, (list, tuple)) and leg_sets and isinstance(leg_sets[0], (list, tuple, str)):
+        sets = tuple(parse_legs(s) for s in leg_sets)
+    else:
+        sets = (parse_legs(leg_sets),)
+    if int(grid) != grid or grid < 2:
+        raise InputError(f"grid must be a whole number of points >= 2, got {grid!r}")
+    if not (math.isfinite(phi_rad) and 0 < phi_rad < math.pi / 2):
+        raise InputError(f"phi must be in (0, 90) degrees, got {math.degrees(phi_rad)!r}")
+    half = reach_extent(z, geometry) if extent is None else float(extent)
+    if not (math.isfinite(half) and half > 0):
+        raise InputError(f"extent must be a positive half-width in m, got {extent!r}")
+    x = np.linspace(-half, half, int(grid))
+    X, Y = np.meshgrid(x, x)
+    P = np.stack([X, Y, np.full_like(X, z)], axis=-1)
+    ok = _inside(P, geometry)
+    out = np.full((len(sets),) + X.shape, np.nan)
+    if ok.any():
+        for k, legs in enumerate(sets):
+            out[k][ok] = max_position_error(P[ok], legs, phi_rad, geometry)
+    return AccuracyMap(x=x, y=x.copy(), z=float(z), phi_rad=float(phi_rad), leg_sets=tuple(sets), max_error_m=out)

@@ -1,0 +1,181 @@
+"""Verbs on logs and leg sets: analyze, accuracy-map, select-legs (cosim.analysis does the work)."""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from cosim.cli._common import add_json, finite_float, legs_type, mm, positive_float, print_json, table
+from cosim.errors import InputError, LogError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "analyze", help="report and figures of one run from its MCAP log",
+        description="Analyse a run's log: final position and error, time to converge, the hidden robot's "
+                    "solutions at the desired leg directions and the one the platform ended in, the closest "
+                    "approach to Type 1 and Type 2 singularities, the eq. 21 accuracy at the final position; "
+                    "figures (PNG, optionally PDF) with their data as CSV, report.md and report.json. "
+                    "Exit status 2 when the file is not a readable quattro-cosim log.")
+    p.add_argument("log", help="the run's MCAP log, e.g. logs/sim1_legs12.mcap")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="output directory (default: <log stem>_analysis next to the log)")
+    p.add_argument("--pdf", action="store_true", help="also write each figure as PDF")
+    p.add_argument("--no-figures", action="store_true", help="write only report.md and report.json")
+    p.add_argument("--phi-deg", type=positive_float,
+                   help="cone half-angle for eq. 21 (deg; default: the scenario's noise angle, else 0.01)")
+    add_json(p)
+    p.set_defaults(handler=_analyze)
+
+    p = subparsers.add_parser(
+        "accuracy-map", help="heat map of the eq. 21 worst position error over a horizontal plane (fig. 4)",
+        description="Worst platform position error of eq. 21 over the plane z = Z, for direction errors inside a "
+                    "cone of half-angle phi, as a PNG heat map in mm (log colour scale, unreachable points grey) "
+                    "with the data as NPZ and CSV. JSON: max_error_m[iy][ix], rows indexed by y, columns by x, "
+                    "null where unreachable.")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--legs", type=legs_type, help="observed legs, e.g. 1,2")
+    which.add_argument("--all", action="store_true", help="all 11 leg sets side by side (shared colour scale)")
+    p.add_argument("--z", type=finite_float, default=-0.85, help="height of the plane (m; default -0.85, the paper's)")
+    p.add_argument("--phi-deg", type=positive_float, default=0.01, help="cone half-angle (deg; default 0.01)")
+    p.add_argument("--grid", type=_grid_type, default=201, help="points along each axis (default 201)")
+    p.add_argument("--extent", type=positive_float,
+                   help="half-width of the square about the z axis (m; default: the reachable part of the plane)")
+    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory (default: .)")
+    p.add_argument("--pdf", action="store_true", help="also write the figure as PDF")
+    add_json(p)
+    p.set_defaults(handler=_accuracy_map)
+
+    p = subparsers.add_parser(
+        "select-legs", help="choose the legs to observe for a displacement (section IV-B)",
+        description="For all 11 leg sets: the hidden robot's solutions at start and goal, the mode indicator "
+                    "and sigma_min along the straight path, the ideal kinematic closed loop (decisive: does it "
+                    "reach the goal or another solution?), then the kept sets ranked by the eq. 21 accuracy at "
+                    "the goal; with --simulate, the best set is co-simulated (then the next, until one "
+                    "converges). Exit status 0 when a set is retained, 1 when none is.")
+    p.add_argument("--start", nargs=3, type=finite_float, required=True, metavar=("X", "Y", "Z"),
+                   help="start position (m)")
+    p.add_argument("--goal", nargs=3, type=finite_float, required=True, metavar=("X", "Y", "Z"),
+                   help="goal position (m)")
+    p.add_argument("--phi-deg", type=positive_float, default=0.01,
+                   help="cone half-angle of the direction errors for eq. 21 (deg; default 0.01)")
+    p.add_argument("--trajectory", choices=("step", "line"), default="step", help="reference (default step)")
+    p.add_argument("--trajectory-time", type=positive_float, default=2.0,
+                   help="duration of the line reference (s; default 2)")
+    p.add_argument("--lambda", dest="lam", type=positive_float, default=5.0, help="gain (1/s; default 5)")
+    p.add_argument("--sets", nargs="+", type=legs_type, metavar="LEGS",
+                   help="candidate leg sets, e.g. --sets 1,2 1,3 (default: all 11)")
+    p.add_argument("--simulate", action="store_true",
+                   help="step 4: co-simulate the best set (MuJoCo plant + controller FMU) and go down the ranking "
+                        "until one converges")
+    p.add_argument("--duration", type=positive_float, default=4.0, help="simulated time with --simulate (s; default 4)")
+    p.add_argument("--tolerance", type=positive_float, default=1e-4,
+                   help="final error that counts as converged with --simulate (m; default 1e-4)")
+    add_json(p)
+    p.set_defaults(handler=_select_legs)
+
+
+def _grid_type(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 2 <= value <= 2001:
+        raise argparse.ArgumentTypeError(f"{text!r} must be between 2 and 2001")
+    return value
+
+
+def _point(P) -> str:
+    return "(" + ", ".join(mm(c) for c in P) + ") mm"
+
+
+# -- analyze ----------------------------------------------------------------------------------------
+def _analyze(args) -> int:
+    from cosim.analysis.report import analyze_log
+    try:
+        report, out, files = analyze_log(args.log, args.output, pdf=args.pdf, figures=not args.no_figures,
+                                         phi_deg=args.phi_deg)
+    except LogError as exc:        # a file that is not a readable log is bad input
+        raise InputError(str(exc)) from None
+    if args.json:
+        print_json({**report.as_json(), "output_dir": str(out), "files": [str(f) for f in files]})
+        return 0
+    r = report
+    if r.truncated:
+        print(f"TRUNCATED LOG: {'; '.join(r.problems)}")
+    print(f"run             {Path(r.log).name}: legs {','.join(map(str, r.legs))}, stop reason: "
+          f"{r.stop_reason or 'unknown (no result record)'}")
+    print(f"final position  {_point(r.final_position)} at t = {r.final_time_s:.3f} s")
+    print(f"goal            {_point(r.goal)}")
+    conv = (f"converged at t = {r.time_to_converge_s:.4f} s" if r.time_to_converge_s is not None
+            else "not converged")
+    print(f"final error     {mm(r.final_error_m)} mm (tolerance {mm(r.tolerance_m)} mm): {conv}")
+    if r.modes:
+        rows = [[str(k + 1), *(mm(c) for c in m.position), mm(math.dist(m.position, r.final_position)),
+                 ", ".join(t for t, on in (("desired", k == r.desired_mode_index),
+                                           ("final", k == r.final_mode_index)) if on)]
+                for k, m in enumerate(r.modes)]
+        print(f"hidden robot of legs {','.join(map(str, r.legs))} at the desired leg directions:")
+        print(table(rows, ["#", "x (mm)", "y (mm)", "z (mm)", "from final (mm)", ""]))
+        print(f"ended in the desired assembly mode: {'yes' if r.in_desired_mode else 'NO'}")
+    sg = r.singularities
+    print(f"closest to Type 1: |u.v_perp| = {sg.type1.value:.4g} (leg {sg.type1.leg}) at t = {sg.type1.t_s:.4f} s; "
+          f"Type 2: sine = {sg.type2.value:.4g} at t = {sg.type2.t_s:.4f} s")
+    print(f"smallest sigma_min of M^T: {sg.sigma_min.value:.4g} 1/m at t = {sg.sigma_min.t_s:.4f} s")
+    print(f"accuracy (eq. 21) at the final position: {mm(r.accuracy_m)} mm for {math.degrees(r.phi_rad):g} deg "
+          f"({r.phi_source})")
+    for t, level, msg in r.error_events:
+        print(f"{level} at t = {t:.4f} s: {msg}")
+    print(f"wrote {len(files)} files to {out} (see {out / 'report.md'})")
+    return 0
+
+
+# -- accuracy-map -----------------------------------------------------------------------------------
+def _accuracy_map(args) -> int:
+    import numpy as np
+
+    from cosim.analysis import figures
+    from cosim.analysis.maps import accuracy_map
+    amap = accuracy_map("all" if args.all else args.legs, args.z, math.radians(args.phi_deg), args.grid, args.extent)
+    out = Path(args.output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output directory {out}: {exc.strerror}") from None
+    tag = "all" if args.all else "legs" + "".join(map(str, args.legs))
+    stem = out / f"accuracy_map_{tag}_z{1e3 * args.z:.0f}mm"
+    files = figures.accuracy_map_figure(amap, stem, pdf=args.pdf)
+    files += [amap.save_npz(stem.with_suffix(".npz")), amap.save_csv(stem.with_suffix(".csv"))]
+    if args.json:
+        print_json(amap.as_json())
+        return 0
+    ok = amap.reachable
+    print(f"eq. 21 worst position error at z = {mm(args.z)} mm, cone {args.phi_deg:g} deg, {args.grid} x {args.grid} "
+          f"points over +-{mm(amap.x[-1])} mm ({100 * ok.mean():.0f}% reachable)")
+    rows = []
+    for legs, m in zip(amap.leg_sets, amap.max_error_m):
+        v = m[ok]
+        rows.append(["{" + ",".join(map(str, legs)) + "}", mm(np.min(v)), mm(np.median(v)), mm(np.max(v))])
+    print(table(rows, ["legs", "min (mm)", "median (mm)", "max (mm)"]))
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
+# -- select-legs ------------------------------------------------------------------------------------
+def _select_legs(args) -> int:
+    from cosim.analysis.selection import select_legs, selection_summary
+    from cosim.kinematics import ALL_LEG_SETS
+    simulate = None
+    if args.simulate:
+        from cosim.analysis.confirm import cosimulation_check
+        simulate = cosimulation_check(args.start, args.goal, trajectory=args.trajectory,
+                                      trajectory_time=args.trajectory_time, lam=args.lam, duration=args.duration,
+                                      tolerance=args.tolerance)
+    sel = select_legs(args.start, args.goal, phi_rad=math.radians(args.phi_deg), trajectory=args.trajectory,
+                      trajectory_time=args.trajectory_time, lam=args.lam, leg_sets=args.sets or ALL_LEG_SETS,
+                      simulate=simulate)
+    if args.json:
+        print_json(sel.as_json())
+    else:
+        print(selection_summary(sel))
+    return 0 if sel.chosen is not None else 1

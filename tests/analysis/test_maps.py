@@ -1,0 +1,69 @@
+"""`cosim accuracy-map`: shape, orientation and masking of the eq. 21 map."""
+import json
+
+import numpy as np
+import pytest
+
+from cosim.analysis.maps import accuracy_map, reach_extent
+from cosim.cli import main
+from cosim.errors import InputError
+from cosim.kinematics import ALL_LEG_SETS, max_position_error, reach_margin, reachable
+
+PHI = np.radians(0.01)
+
+
+def test_json_rows_are_y_columns_are_x_and_unreachable_is_null(tmp_path, capsys):
+    assert main(["accuracy-map", "--legs", "1,2", "--z", "-0.85", "--grid", "21", "-o", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    x, y, m = np.array(out["x"]), np.array(out["y"]), out["max_error_m"]
+    assert len(m) == len(y) == 21 and all(len(row) == len(x) for row in m)
+    X, Y = np.meshgrid(x, y)
+    inside = np.all(reach_margin(np.stack([X, Y, np.full_like(X, -0.85)], -1)) > 1e-9, axis=-1)
+    assert inside.any() and (~inside).any()
+    assert np.array_equal(np.array([[v is not None for v in row] for row in m]), inside)
+    # orientation: an off-diagonal reachable point
+    iy, ix = next((i, j) for i, j in zip(*np.nonzero(inside)) if abs(x[j] - y[i]) > 0.1)
+    assert m[iy][ix] == pytest.approx(float(max_position_error([x[ix], y[iy], -0.85], (1, 2), PHI)), rel=1e-12)
+    for ext in ("png", "npz", "csv"):
+        assert (tmp_path / f"accuracy_map_legs12_z-850mm.{ext}").exists()
+
+
+def test_default_extent_holds_the_whole_reachable_plane():
+    half = reach_extent(-0.85)
+    x = np.linspace(-1.4, 1.4, 561)
+    X, Y = np.meshgrid(x, x)
+    ok = reachable(np.stack([X, Y, np.full_like(X, -0.85)], -1))
+    assert np.abs(X[ok]).max() < half and np.abs(Y[ok]).max() < half < 1.4
+    amap = accuracy_map((1, 3), -0.85, PHI, grid=41)
+    edge = np.concatenate([amap.max_error_m[0, 0], amap.max_error_m[0, -1], amap.max_error_m[0, :, 0]])
+    assert np.all(np.isnan(edge))          # the border of the square is outside the workspace
+
+
+def test_all_sets_share_one_grid_and_mask(tmp_path, capsys):
+    assert main(["accuracy-map", "--all", "--grid", "15", "-o", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [tuple(m["legs"]) for m in out["maps"]] == list(ALL_LEG_SETS)
+    masks = [[[v is None for v in row] for row in m["max_error_m"]] for m in out["maps"]]
+    assert all(mask == masks[0] for mask in masks)
+    data = np.load(tmp_path / "accuracy_map_all_z-850mm.npz")
+    assert data["max_error_m"].shape == (11, 15, 15)
+    lines = (tmp_path / "accuracy_map_all_z-850mm.csv").read_text().splitlines()
+    assert len(lines) == 2 + 15 * 15 and lines[1].count(",") == 12
+
+
+def test_each_set_of_a_multi_map_is_its_own_single_map():
+    sets = [(1, 2), (1, 2, 3), (1, 2, 3, 4)]
+    multi = accuracy_map(sets, -0.9, PHI, grid=17, extent=0.5)
+    for legs in sets:
+        single = accuracy_map(legs, -0.9, PHI, grid=17, extent=0.5)
+        np.testing.assert_array_equal(multi.for_legs(legs), single.max_error_m[0])
+
+
+def test_bad_requests_are_input_errors(tmp_path, capsys):
+    with pytest.raises(InputError, match="no platform position at z"):
+        accuracy_map((1, 2), -3.0)
+    with pytest.raises(SystemExit) as exit_:
+        main(["accuracy-map", "--legs", "1,5"])
+    assert exit_.value.code == 2
+    assert main(["accuracy-map", "--legs", "1,2", "--z", "-3", "-o", str(tmp_path)]) == 2
+    assert "no platform position" in capsys.readouterr().err

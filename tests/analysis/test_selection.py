@@ -1,0 +1,82 @@
+"""`cosim select-legs`: the procedure of section IV-B on the paper's Simulation 1."""
+import json
+
+import numpy as np
+import pytest
+
+from cosim.analysis.selection import (SimulationCheck, ideal_closed_loop, select_legs, selection_summary,
+                                      straight_path_check)
+from cosim.cli import main
+from tests.analysis.conftest import GOAL, START, other_mode
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return select_legs(START, GOAL)
+
+
+def test_legs_13_rank_above_legs_12_which_is_discarded_for_its_mode(paper):
+    a12, a13 = paper.assessment((1, 2)), paper.assessment((1, 3))
+    assert a13.kept and a13.rank is not None and a13.reaches_goal
+    assert not a12.kept and a12.rank is None
+    assert (1, 3) in paper.ranking and (1, 2) not in paper.ranking
+    assert "another assembly mode" in a12.reason and "sin(q1+q2) changes sign" in a12.reason
+    np.testing.assert_allclose(a12.loop.end, [0.0, -0.25, -0.70227], atol=1e-5)
+    np.testing.assert_allclose(a12.goal_modes[a12.loop_mode_index], other_mode(GOAL, (1, 2)), atol=1e-12)
+    assert [c["pair"] for c in a12.path.sign_changes] == [(1, 2)] and a12.path.sign_changes[0]["s"] > 0.9
+    assert a13.path.sign_changes == []
+    assert a12.path.min_sigma < a13.path.min_sigma
+
+
+def test_every_set_is_assessed_and_the_ranking_follows_accuracy(paper):
+    assert len(paper.sets) == 11 and paper.chosen == paper.ranking[0]
+    kept = sorted((a for a in paper.sets if a.kept), key=lambda a: a.rank)
+    acc = [a.accuracy_m for a in kept]
+    assert np.all(np.diff(acc) > -1e-12) and [a.rank for a in kept] == list(range(1, len(kept) + 1))
+    assert all(a.reaches_goal for a in kept)
+    text = selection_summary(paper)
+    assert "discarded:" in text and "{1,2}: the ideal closed loop ends at another assembly mode" in text
+
+
+def test_a_sign_change_of_one_pair_does_not_discard_a_triple(paper):
+    a = paper.assessment((1, 2, 3))
+    assert a.kept and any(c["pair"] == (1, 2) for c in a.path.sign_changes)
+
+
+def test_the_straight_path_check_samples_both_ends():
+    check = straight_path_check(START, GOAL, (1, 3), n=11)
+    assert check.s[0] == 0 and check.s[-1] == 1 and check.first_unreachable_s is None
+    leaving = straight_path_check((0.3, 0.3, -0.7), (-0.3, -0.3, -0.7), (1, 3), n=101)
+    assert leaving.first_unreachable_s is None or 0 < leaving.first_unreachable_s < 1
+
+
+def test_the_ideal_loop_with_a_line_reference_ends_where_the_step_does():
+    line = ideal_closed_loop(START, GOAL, (1, 3), trajectory="line", trajectory_time=1.0)
+    assert line.settled and line.t[-1] > 1.0
+    np.testing.assert_allclose(line.end, GOAL, atol=1e-5)
+
+
+def test_step_4_goes_down_the_ranking_until_a_simulation_converges():
+    calls = []
+
+    def fake(legs):
+        calls.append(legs)
+        ok = len(calls) == 2
+        return SimulationCheck(legs, ok, np.array(GOAL), 0.0 if ok else 0.01, "completed")
+    sel = select_legs(START, GOAL, leg_sets=[(1, 2), (1, 3), (2, 4), (3, 4)], simulate=fake)
+    assert calls == sel.ranking[:2] and sel.chosen == sel.ranking[1]
+    assert any("discarded in simulation" in n for n in sel.assessment(sel.ranking[0]).notes)
+    assert sel.as_json()["sets"][0]["simulation"] is None          # {1,2} was not simulated
+
+
+def test_cli_json_and_exit_status(capsys):
+    argv = ["select-legs", "--start", *map(str, START), "--goal", *map(str, GOAL), "--sets", "1,2", "1,3", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["ranking"] == [[1, 3]] and out["chosen"] == [1, 3] and out["feasible"] is True
+    s12 = next(s for s in out["sets"] if s["legs"] == [1, 2])
+    assert s12["kept"] is False and s12["ideal_loop"]["reached_goal"] is False
+    assert s12["path"]["sign_changes"][0]["pair"] == [1, 2]
+    assert main(["select-legs", "--start", *map(str, START), "--goal", *map(str, GOAL), "--sets", "1,2"]) == 1
+    assert "chosen: none" in capsys.readouterr().out
+    assert main(["select-legs", "--start", "0", "0", "-0.1", "--goal", *map(str, GOAL)]) == 2
