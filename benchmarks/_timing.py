@@ -26,6 +26,9 @@ def interleaved(fns: dict, repetitions: int) -> dict[str, list[float]]:
     out = {name: [] for name in fns}
     for _ in range(repetitions):
         for name, fn in fns.items():
+            prepare = getattr(fn, "prepare", None)
+            if prepare is not None:      # untimed set-up of this repetition
+                prepare()
             t0 = time.perf_counter()
             fn()
             out[name].append(time.perf_counter() - t0)

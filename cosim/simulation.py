@@ -106,7 +106,10 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     from cosim.master.fmu import FMUParticipant
     from cosim.plant import QuattroPlant
 
-    plant = QuattroPlant(start=s.start, params={**s.plant, "timestep_s": s.plant_timestep}, name="plant")
+    # the plant exchanges values on the controller's grid and runs the physics steps in between
+    # back to back (each still logged); the command only changes on that grid anyway
+    plant = QuattroPlant(start=s.start, params={**s.plant, "timestep_s": s.plant_timestep}, name="plant",
+                         substeps=s.controller_step_ns // s.plant_step_ns)
     measurement = DirectionMeasurement(step_ns=s.period_ns, kind=s.noise_kind,
                                        angle_rad=math.radians(s.noise_angle_deg), seed=s.noise_seed)
     times, rows = reference_table(s)
@@ -128,7 +131,9 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
               for axis, (lo, hi) in zip("xyz", WORKSPACE_BOX)]
     bounds += [Bound("plant", "residual", -1.0, RESIDUAL_LIMIT_M, "loop-closure constraints blew up"),
                Bound("plant", "tilt", -1.0, TILT_LIMIT_RAD, "platform rotated")]
-    observers = [DivergenceMonitor(bounds, every_ns=s.period_ns)]
+    # every 10 ms: a divergence is caught within a few periods, at a tenth of the cost of every
+    # sample; a NaN reaching the FMU or MuJoCo is an error there at once anyway
+    observers = [DivergenceMonitor(bounds, every_ns=max(s.period_ns, 10_000_000))]
     manipulators = []
     if s.fault:
         f = s.fault

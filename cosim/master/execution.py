@@ -209,15 +209,16 @@ class Execution:
         outputs = self.system.outputs
         buf, index, mask = slot.in_buffer, slot.in_index, slot.in_mask
         name = slot.participant.name
+        # the ndarray method: np.take(a, ...) adds a dispatch layer that costs more than the copy
         if mask.all():
-            def gather(t, take=np.take, outputs=outputs, index=index, buf=buf):
-                take(outputs, index, out=buf)
+            def gather(t, take=outputs.take, index=index, buf=buf):
+                take(index, out=buf)
                 return buf
         else:
             scratch = np.empty(len(index))
 
-            def gather(t, take=np.take, outputs=outputs, index=index, buf=buf, mask=mask, scratch=scratch):
-                take(outputs, index, out=scratch)
+            def gather(t, take=outputs.take, index=index, buf=buf, mask=mask, scratch=scratch):
+                take(index, out=scratch)
                 buf[mask] = scratch
                 return buf
         if not manipulators:

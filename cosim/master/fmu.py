@@ -2,9 +2,13 @@
 
 FMPy provides two layers: its high-level methods (``setReal(vrs, values)``)
 build ctypes arrays on every call, and its ``fmi2SetReal(c, vr, nvr, value)``
-style methods are the C API one to one. The hot path here uses the second
-with ctypes arrays made once and bound to numpy buffers, so one exchange
-costs a few C calls and no allocation.
+style methods are the C API one to one, behind a Python wrapper that checks
+the status. FMPy loads, instantiates and initialises the FMU here; the hot
+path (set inputs, doStep, get outputs) then calls the same C functions of the
+library FMPy loaded through ctypes prototypes made once, with every argument
+prebuilt and bound to numpy buffers, and checks the status itself: a sample
+costs four C calls and no allocation (benchmarks/bench_fmu.py: about half the
+time of FMPy's wrapper per call).
 
 Ports: the FMU's inputs and outputs of type Real/Float64, then Integer/Int32,
 then Boolean, each in modelDescription order; integers and booleans travel as
@@ -144,14 +148,53 @@ class FMUParticipant(Participant):
         n_out_real = len(g["output", "real"])
         self._split_in = (n_in_real, n_in_real + len(g["input", "int"]))
         self._split_out = (n_out_real, n_out_real + len(g["output", "int"]))
-        self._c_in_real = self._in["real"].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        self._c_out_real = self._out["real"].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        int_type = ctypes.c_int32
-        self._c_in_int = (int_type * len(g["input", "int"]))()
-        self._c_out_int = (int_type * len(g["output", "int"]))()
-        bool_type = ctypes.c_int32 if self.fmi_version == "2.0" else ctypes.c_bool
-        self._c_in_bool = (bool_type * len(g["input", "bool"]))()
-        self._c_out_bool = (bool_type * len(g["output", "bool"]))()
+        # integers travel in numpy int32 buffers; FMI 2 booleans are ints, FMI 3's are bytes
+        self._in["int"] = np.zeros(len(g["input", "int"]), dtype=np.int32)
+        self._out["int"] = np.zeros(len(g["output", "int"]), dtype=np.int32)
+        bool_dtype = np.int32 if self.fmi_version == "2.0" else np.bool_
+        self._in["bool"] = np.zeros(len(g["input", "bool"]), dtype=bool_dtype)
+        self._out["bool"] = np.zeros(len(g["output", "bool"]), dtype=bool_dtype)
+
+    def _bind_calls(self) -> None:
+        """ctypes prototypes of the hot-path functions, with their arguments prebuilt."""
+        c = ctypes
+        lib = self._fmu.dll
+        handle = c.c_void_p(self._component)
+        fmi2 = self.fmi_version == "2.0"
+        prefix = "fmi2" if fmi2 else "fmi3"
+        names = {"real": ("SetReal", "GetReal") if fmi2 else ("SetFloat64", "GetFloat64"),
+                 "int": ("SetInteger", "GetInteger") if fmi2 else ("SetInt32", "GetInt32"),
+                 "bool": ("SetBoolean", "GetBoolean")}
+        args = [c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p] + ([] if fmi2 else [c.c_size_t])
+        proto = c.CFUNCTYPE(c.c_int, *args)
+        self._calls = {"in": [], "out": []}
+        for direction, causality, which in (("in", "input", 0), ("out", "output", 1)):
+            buffers = self._in if direction == "in" else self._out
+            for kind in ("real", "int", "bool"):
+                n = len(self._groups[causality, kind])
+                if not n:
+                    continue
+                name = prefix + names[kind][which]
+                fn = proto(c.cast(getattr(lib, name), c.c_void_p).value)
+                vr = c.cast(self._vr[causality, kind], c.c_void_p)
+                call_args = (handle, vr, c.c_size_t(n), c.c_void_p(buffers[kind].ctypes.data))
+                if not fmi2:
+                    call_args += (c.c_size_t(n),)
+                self._calls[direction].append((kind, fn, call_args, name))
+        if fmi2:
+            self._do_step = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_double, c.c_double, c.c_int)(
+                c.cast(lib.fmi2DoStep, c.c_void_p).value)
+            self._step_args = (handle,)
+        else:
+            self._flags = [c.c_bool() for _ in range(3)] + [c.c_double()]
+            self._do_step = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_double, c.c_double, c.c_bool, c.c_void_p,
+                                        c.c_void_p, c.c_void_p, c.c_void_p)(c.cast(lib.fmi3DoStep, c.c_void_p).value)
+            self._step_args = (handle,)
+            self._step_tail = (True,) + tuple(c.cast(c.byref(f), c.c_void_p) for f in self._flags)
+        self._in_real = self._in["real"]
+        self._only_real_inputs = (len(self._calls["in"]) == 1 and self._calls["in"][0][0] == "real")
+        if self._only_real_inputs:
+            _, self._set_real, self._set_real_args, self._set_real_name = self._calls["in"][0]
 
     def _logger(self):
         from fmpy import fmi2
@@ -183,24 +226,16 @@ class FMUParticipant(Participant):
                 self._set_start_values()
                 fmu.enterInitializationMode()
                 fmu.exitInitializationMode()
-                self._f_set_real, self._f_get_real = fmu.fmi2SetReal, fmu.fmi2GetReal
-                self._f_get_int, self._f_get_bool = fmu.fmi2GetInteger, fmu.fmi2GetBoolean
-                self._f_set_int, self._f_set_bool = fmu.fmi2SetInteger, fmu.fmi2SetBoolean
-                self._f_step = fmu.fmi2DoStep
             else:
                 fmu.instantiate(loggingOn=True, logMessage=self._logger())
                 self._instantiated = True
                 self._set_start_values()
                 fmu.enterInitializationMode(startTime=t0)
                 fmu.exitInitializationMode()
-                self._f_set_real, self._f_get_real = fmu.fmi3SetFloat64, fmu.fmi3GetFloat64
-                self._f_get_int, self._f_get_bool = fmu.fmi3GetInt32, fmu.fmi3GetBoolean
-                self._f_set_int, self._f_set_bool = fmu.fmi3SetInt32, fmu.fmi3SetBoolean
-                self._f_step = fmu.fmi3DoStep
-                self._flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
         except Exception as exc:
             raise self._error("initialisation", start_ns, exc) from None
         self._component = fmu.component
+        self._bind_calls()
         self._t_ns = start_ns
 
     def _set_start_values(self) -> None:
@@ -231,56 +266,45 @@ class FMUParticipant(Participant):
 
     # -- the hot path -------------------------------------------------------------------
     def set_inputs(self, values: np.ndarray) -> None:
+        if self._only_real_inputs:                 # the common case, kept to one copy and one call
+            self._in_real[:] = values
+            if self._set_real(*self._set_real_args) > 1:
+                raise self._status_error(self._set_real_name, self._t_ns)
+            return
         a, b = self._split_in
-        try:
-            if a:
-                self._in["real"][:] = values[:a]
-                self._f_set_real(self._component, self._vr["input", "real"], a, self._c_in_real, *self._n(a))
-            if b > a:
-                self._c_in_int[:] = [int(round(x)) for x in values[a:b]]
-                self._f_set_int(self._component, self._vr["input", "int"], b - a, self._c_in_int, *self._n(b - a))
-            if len(values) > b:
-                self._c_in_bool[:] = [bool(x) for x in values[b:]]
-                self._f_set_bool(self._component, self._vr["input", "bool"], len(values) - b, self._c_in_bool,
-                                 *self._n(len(values) - b))
-        except Exception as exc:
-            raise self._error("setting inputs", self._t_ns, exc) from None
+        self._in["real"][:] = values[:a]
+        if b > a:
+            self._in["int"][:] = np.rint(values[a:b])
+        if len(values) > b:
+            self._in["bool"][:] = values[b:] != 0
+        for kind, fn, args, name in self._calls["in"]:
+            if fn(*args) > 1:
+                raise self._status_error(name, self._t_ns)
 
     def get_outputs(self, out: np.ndarray) -> None:
+        for kind, fn, args, name in self._calls["out"]:
+            if fn(*args) > 1:
+                raise self._status_error(name, self._t_ns)
         a, b = self._split_out
-        try:
-            if a:
-                self._f_get_real(self._component, self._vr["output", "real"], a, self._c_out_real, *self._n(a))
-                out[:a] = self._out["real"]
-            if b > a:
-                self._f_get_int(self._component, self._vr["output", "int"], b - a, self._c_out_int, *self._n(b - a))
-                out[a:b] = self._c_out_int
-            if len(out) > b:
-                self._f_get_bool(self._component, self._vr["output", "bool"], len(out) - b, self._c_out_bool,
-                                 *self._n(len(out) - b))
-                out[b:] = self._c_out_bool
-        except Exception as exc:
-            raise self._error("reading outputs", self._t_ns, exc) from None
-
-    def _n(self, n: int) -> tuple:
-        # FMI 3 getters/setters take the number of values after the buffer
-        return () if self.fmi_version == "2.0" else (n,)
+        out[:a] = self._out["real"]
+        if b > a:
+            out[a:b] = self._out["int"]
+        if len(out) > b:
+            out[b:] = self._out["bool"]
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
-        try:
-            if self.fmi_version == "2.0":
-                self._f_step(self._component, t_ns / 1e9, dt_ns / 1e9, 1)
-            else:
-                f = self._flags
-                self._f_step(self._component, t_ns / 1e9, dt_ns / 1e9, True, ctypes.byref(f[0]),
-                             ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(f[3]))
-                if f[1].value:
-                    raise FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
-        except FMUError:
-            raise
-        except Exception as exc:
-            raise self._error("doStep", t_ns, exc) from None
+        if self.fmi_version == "2.0":
+            status = self._do_step(*self._step_args, t_ns / 1e9, dt_ns / 1e9, 1)
+        else:
+            status = self._do_step(*self._step_args, t_ns / 1e9, dt_ns / 1e9, *self._step_tail)
+            if status <= 1 and self._flags[1].value:
+                raise FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
+        if status > 1:
+            raise self._status_error("doStep", t_ns)
         self._t_ns = t_ns + dt_ns
+
+    def _status_error(self, function: str, t_ns: int) -> FMUError:
+        return self._error(function, t_ns, "returned an error status")
 
     # -- end ----------------------------------------------------------------------------
     def terminate(self) -> None:

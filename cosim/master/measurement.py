@@ -21,6 +21,8 @@ whatever the run length.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cosim.errors import InputError
@@ -90,6 +92,16 @@ class DirectionMeasurement(Participant):
         return row
 
     def set_inputs(self, values: np.ndarray) -> None:
+        if self.kind == "none":
+            # the common case, at every sample: scalar arithmetic beats numpy on 12 numbers
+            v = values.tolist()
+            out = []
+            for i in range(0, 3 * self.n, 3):
+                x, y, z = v[i], v[i + 1], v[i + 2]
+                r = 1.0 / math.sqrt(x * x + y * y + z * z)
+                out += (x * r, y * r, z * r)
+            self._out.flat[:] = out
+            return
         u = self._u
         u[:] = values.reshape(self.n, 3)
         u /= np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]

@@ -71,10 +71,18 @@ class QuattroPlant(Participant):
         overrides the defaults, unknown names are an InputError.
     geometry : Geometry
     name : str
+    substeps : int
+        Physics steps per communication step (default 1). The master exchanges
+        values once per communication step; the outputs of every physics step
+        stay available to the recorder through :meth:`keep_samples` and
+        :meth:`drain_samples`, so the plant is still logged at its physics rate. Running the steps of one
+        exchange back to back keeps MuJoCo's data in cache and the Python
+        between them to one slice copy (see docs/performance.md).
 
     Attributes
     ----------
-    step_ns : int, the physics step; one do_step is one mj_step
+    step_ns : int, the communication step: ``substeps`` physics steps (mj_step each)
+    physics_step_ns : int, the physics step (PlantParams.timestep_s)
     model, data : mujoco.MjModel, mujoco.MjData (for inspection; the plant owns them)
     gravity_torque : (4,) N m, the drives' static feed-forward at the start
     params : PlantParams
@@ -88,12 +96,16 @@ class QuattroPlant(Participant):
     feedthrough = False
 
     def __init__(self, start=DEFAULT_START, params=None, geometry: Geometry = DEFAULT_GEOMETRY,
-                 name: str = "plant"):
+                 name: str = "plant", substeps: int = 1):
         self.name = name
         self.params = PlantParams.coerce(params)
         self.geometry = geometry
         self.start = np.array(start, dtype=float)
-        self.step_ns = self.params.step_ns
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise WiringError(f"{name}: substeps must be a whole number >= 1, got {substeps!r}")
+        self.substeps = int(substeps)
+        self.physics_step_ns = self.params.step_ns
+        self.step_ns = self.physics_step_ns * self.substeps
 
         # first a model without feed-forward, to weigh the mechanism at the start pose
         spec = build_spec(self.start, self.params, geometry)
@@ -145,6 +157,7 @@ class QuattroPlant(Participant):
         self._ref = ReferenceGenerator(self.start, self._q0, self.geometry)
         self._Pi8[:] = 0.0                 # no command passes before the first resync sets Pi
         self._fresh = True                 # mj_step1 has run on the current state
+        self._out_valid = False
         self._t_ns = 0
         self._next_resync_ns = 0
         self._check_warnings("while assembling the start pose")
@@ -166,6 +179,13 @@ class QuattroPlant(Participant):
         assert list(self._lay.act_int) == [0, 1, 2, 3] and list(self._lay.act_vel) == [4, 5, 6, 7]
         self._Pi8 = np.zeros((8, 4))
         self._resync_ns = int(round(self.params.drive_resync_s * 1e9))
+        self._last_out = np.empty(len(OUTPUTS))
+        self._out_valid = False
+        # the sample log for the recorder (off unless keep_samples() turns it on)
+        self._keep = False
+        self._log_sens = np.empty((1024, self.model.nsensordata))
+        self._log_t = np.empty(1024, dtype=np.int64)
+        self._log_n = 0
         self._warnings = d.warning.number                  # a live view of the counters
         self._no_warnings = np.zeros_like(self._warnings).tobytes()
 
@@ -193,12 +213,23 @@ class QuattroPlant(Participant):
         if not self._fresh:
             self._step1()
             self._fresh = True
+        if not self._out_valid:
+            self._outputs_from(self._sensordata, self._last_out)
+            self._out_valid = True
+        out[:] = self._last_out
+
+    def _outputs_from(self, sensors: np.ndarray, out: np.ndarray) -> None:
+        """The 33 outputs from one row of sensordata (a matrix product and scalar math).
+
+        Scalar Python for the two nonlinear outputs: on 4- and 24-element arrays one
+        numpy call costs more than the arithmetic.
+        """
         buf = self._buf
-        np.dot(self._output_map, self._sensordata, out=buf)
+        np.dot(self._output_map, sensors, out=buf)
         v = buf.tolist()
         w, x, y, z = v[_I_QUAT:_I_QUAT + 4]
         buf[_I_TILT] = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
-        # largest |rod end - platform anchor| of the 8 closures, v[33:57] (unrolled: it runs at 1 kHz)
+        # largest |rod end - platform anchor| of the 8 closures, v[33:57] (unrolled)
         buf[_I_RESIDUAL] = math.sqrt(max(
             v[33] * v[33] + v[34] * v[34] + v[35] * v[35], v[36] * v[36] + v[37] * v[37] + v[38] * v[38],
             v[39] * v[39] + v[40] * v[40] + v[41] * v[41], v[42] * v[42] + v[43] * v[43] + v[44] * v[44],
@@ -208,17 +239,77 @@ class QuattroPlant(Participant):
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
         if dt_ns != self.step_ns:
-            raise WiringError(f"{self.name} steps by its physics step of {self.step_ns} ns, "
-                              f"asked for {dt_ns} ns")
-        if self._fresh:
-            self._step2()
-            self._fresh = False
+            raise WiringError(f"{self.name} steps by {self.substeps} x {self.physics_step_ns} ns = "
+                              f"{self.step_ns} ns, asked for {dt_ns} ns")
+        # mj_step2 then mj_step1 is mj_step's arithmetic with the positions and sensors of the
+        # new state computed at once, so every physics step leaves its outputs in sensordata
+        step1, step2 = self._step1, self._step2
+        if not self._fresh:
+            step1()
+        if self._keep:
+            h = self.physics_step_ns
+            if self._log_n + self.substeps > len(self._log_t):
+                self._grow_log()
+            sens, times, n = self._log_sens, self._log_t, self._log_n
+            for k in range(1, self.substeps + 1):
+                step2()
+                step1()
+                sens[n] = self._sensordata
+                times[n] = t_ns + k * h
+                n += 1
+            self._log_n = n
         else:
-            self._step()
+            for k in range(self.substeps):
+                step2()
+                step1()
+        self._fresh = True
+        self._out_valid = False
         self._t_ns = t_ns + dt_ns
         # any MuJoCo warning (bad qpos/qvel/qacc/ctrl: NaN or > 1e10) bumps a counter
         if self._warnings.tobytes() != self._no_warnings:
             self._check_warnings(f"in the step from t = {t_ns * 1e-9:.6f} s")
+
+    def keep_samples(self, on: bool = True) -> None:
+        """Keep the sensors of every physics step for :meth:`drain_samples` (the recorder asks).
+
+        Starts with the current state, so a log includes the initial instant.
+        """
+        self._keep = bool(on)
+        self._log_n = 0
+        if on:
+            if not self._fresh:
+                self._step1()
+                self._fresh = True
+            self._log_append(self._t_ns)
+
+    def _grow_log(self) -> None:
+        # the recorder drains every batch, so this only happens with long batches
+        self._log_sens = np.concatenate([self._log_sens, np.empty_like(self._log_sens)])
+        self._log_t = np.concatenate([self._log_t, np.empty_like(self._log_t)])
+
+    def _log_append(self, t_ns: int) -> None:
+        n = self._log_n
+        if n == len(self._log_t):
+            self._grow_log()
+        self._log_sens[n] = self._sensordata
+        self._log_t[n] = t_ns
+        self._log_n = n + 1
+
+    def drain_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs of every physics step kept since the last drain.
+
+        Returns (t_ns (n,), rows (n, n_outputs)), new arrays, in time order; the
+        outputs are decoded from the kept sensors in one vectorised pass, the
+        same arithmetic as :meth:`get_outputs`.
+        """
+        n = self._log_n
+        self._log_n = 0
+        buf = self._log_sens[:n] @ self._output_map.T
+        quat = buf[:, _I_QUAT:_I_QUAT + 4]
+        buf[:, _I_TILT] = 2.0 * np.arctan2(np.sqrt(np.sum(quat[:, 1:] ** 2, axis=1)), np.abs(quat[:, 0]))
+        gaps = buf[:, len(OUTPUTS):].reshape(n, 8, 3)
+        buf[:, _I_RESIDUAL] = np.sqrt(np.max(np.sum(gaps * gaps, axis=2), axis=1)) if n else 0.0
+        return self._log_t[:n].copy(), np.ascontiguousarray(buf[:, :len(OUTPUTS)])
 
     # ------------------------------------------------------------- checks
     def _check_warnings(self, when: str) -> None:

@@ -1,0 +1,134 @@
+"""The co-simulation against the bare plant, the recording, and memory.
+
+Measured side by side in one process (interleaved repetitions, so drift of a
+shared machine hits all alike), per simulated second:
+
+* bare: ``mj_step`` of the Quattro model with its servo, nothing around it;
+* cosim without recording: master + plant participant + measurement +
+  reference + controller FMU (the paper's Simulation 1, legs {1,3});
+* cosim with full recording: the same, every signal to MCAP plus the scene;
+
+at plant timestep 0.5 ms and 1 ms, controller period 1 ms. Building the system
+(compiling the model, extracting the FMU) is done before each timed run and
+reported apart as ``cosim_setup_s``. Memory: peak RSS of
+a 10 s and a 120 s recorded run, each in a fresh process.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from benchmarks._timing import interleaved, summary
+from cosim import scenario, simulation
+from cosim.plant import QuattroPlant
+
+_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "sim1_legs13.toml"
+
+
+def _bare(timestep_s: float, sim_s: float, start):
+    plant = QuattroPlant(start, params={"timestep_s": timestep_s})
+    m, d = plant.model, plant.data
+    n = int(round(sim_s / timestep_s))
+    step = mujoco.mj_step
+
+    def fn():
+        mujoco.mj_resetData(m, d)
+        for _ in range(n):
+            step(m, d)
+    return fn
+
+
+def _cosim(s, record: bool, path: Path, stats: dict):
+    """Build outside the timing (setup is reported apart), time the stepping of the run."""
+    from cosim.master import Execution
+    pending = {}
+
+    def prepare():
+        t0 = time.perf_counter()
+        system, observers, manipulators, _, _ = simulation.build(s, record=record, output=path, quiet=True)
+        stats.setdefault("setup_s", []).append(time.perf_counter() - t0)
+        pending["run"] = Execution(system, observers, manipulators)
+
+    def fn():
+        pending.pop("run").run(s.duration_ns)
+        if record:
+            stats["bytes"] = path.stat().st_size
+    fn.prepare = prepare
+    return fn
+
+
+def _rss_child(duration_s: float, out: Path) -> float:
+    """Peak RSS (MB) of a fresh process running a recorded run of duration_s."""
+    code = (
+        "import resource, sys\n"
+        "from cosim import scenario, simulation\n"
+        f"s = scenario.load({str(_SCENARIO)!r}, ['duration={duration_s}'])\n"
+        f"simulation.run(s, record=True, output={str(out)!r}, quiet=True)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(result.stdout.strip().splitlines()[-1])
+
+
+def run(quick: bool = False) -> dict:
+    from cosim.fmu import ensure_fmu
+    ensure_fmu(2, quiet=True)
+    reps = 3 if quick else 7
+    sim_s = 1.0 if quick else 2.0
+    out: dict = {}
+    tmp = Path(tempfile.mkdtemp(prefix="bench_cosim_"))
+    for timestep in (0.0005, 0.001):
+        tag = f"{timestep * 1e3:g}ms"
+        s = scenario.load(_SCENARIO, [f"duration={sim_s}", f"plant_timestep={timestep}"])
+        stats: dict = {}
+        times = interleaved({
+            "bare": _bare(timestep, sim_s, s.start),
+            "norecord": _cosim(s, False, tmp / "n.mcap", stats),
+            "full": _cosim(s, True, tmp / f"full_{tag}.mcap", stats),
+        }, reps)
+        out[f"cosim_setup_s_{tag}"] = float(np.median(stats["setup_s"]))
+        bare, bare_spread = summary(times["bare"], 1 / sim_s)
+        norec, norec_spread = summary(times["norecord"], 1 / sim_s)
+        full, full_spread = summary(times["full"], 1 / sim_s)
+        out[f"bare_plant_s_per_sim_s_{tag}"] = bare
+        out[f"bare_plant_s_per_sim_s_{tag}_spread"] = bare_spread
+        out[f"cosim_norecord_s_per_sim_s_{tag}"] = norec
+        out[f"cosim_full_s_per_sim_s_{tag}"] = full
+        out[f"cosim_full_s_per_sim_s_{tag}_spread"] = full_spread
+        ratios_n = [a / b for a, b in zip(times["norecord"], times["bare"])]
+        ratios_f = [a / b for a, b in zip(times["full"], times["bare"])]
+        out[f"cosim_norecord_ratio_{tag}"] = float(np.median(ratios_n))
+        out[f"cosim_full_ratio_{tag}"] = float(np.median(ratios_f))
+        out[f"real_time_factor_full_{tag}"] = 1.0 / full
+        out[f"record_bytes_per_sim_s_{tag}"] = stats["bytes"] / sim_s
+        log = _messages(tmp / f"full_{tag}.mcap")
+        out[f"record_messages_per_sim_s_{tag}"] = log / sim_s
+        out[f"record_messages_per_wall_s_{tag}"] = log / (full * sim_s)
+    for key in ("bare_plant_s_per_sim_s", "cosim_norecord_ratio", "cosim_full_ratio", "real_time_factor_full",
+                "record_bytes_per_sim_s"):
+        out[key] = out[f"{key}_0.5ms"]
+    out["peak_rss_10s_mb"] = _rss_child(10.0, tmp / "rss10.mcap")
+    out["peak_rss_120s_mb"] = _rss_child(30.0 if quick else 120.0, tmp / "rss120.mcap")
+    if quick:
+        out["peak_rss_120s_mb_note"] = "quick mode: a 30 s run stands in for the 120 s one"
+    for f in tmp.iterdir():
+        f.unlink()
+    os.rmdir(tmp)
+    return out
+
+
+def _messages(path: Path) -> int:
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().statistics.message_count
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(quick="--quick" in sys.argv), indent=1))

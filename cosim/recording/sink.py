@@ -1,0 +1,280 @@
+"""Where a recording is written: the MCAP writer, in this process or in a child.
+
+The recorder (cosim.recording.recorder) buffers and packs messages; a sink
+writes them. Two sinks with the same calls:
+
+``McapSink``      owns foxglove-sdk's MCAP writer, in the calling process.
+``ProcessSink``   runs an McapSink in a child process and forwards every call
+                  through a pipe, in order. The writer's own cost (about 3 us
+                  a message, most of the recording's cost) then runs on another
+                  core, in parallel with the simulation. If the parent dies,
+                  the child sees the pipe close and still writes what it got and
+                  closes the file with its summary; if the child dies, the next
+                  call raises RunError and the run stops on that fault.
+
+A child cannot be started from a daemonic process (e.g. a Dask worker), and
+forking a process that runs other threads is unsafe; ``open_sink`` falls back
+to the in-process sink then.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import signal
+import threading
+import time
+
+import numpy as np
+
+from cosim.errors import InputError, RunError
+
+_LEVELS = {"debug": "Debug", "info": "Info", "warning": "Warning", "error": "Error", "fatal": "Fatal"}
+
+
+class McapSink:
+    """Writes channels, messages, metadata, attachments, events and the 3D scene to one MCAP file."""
+
+    def __init__(self, path: str, chunk_size: int, compression: str):
+        import foxglove
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+        self._ctx = foxglove.Context()
+        codec = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}[compression]
+        options = MCAPWriteOptions(compression=codec, chunk_size=chunk_size, compression_threads=0)
+        try:
+            self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx, writer_options=options)
+        except Exception as exc:
+            raise InputError(f"cannot write the log {path}: {exc}") from None
+        self._logs = []
+        self._events = None
+        self._scene = None
+
+    def channel(self, topic: str, schema_name: str, schema_encoding: str, schema: bytes, message_encoding: str,
+                metadata: dict) -> int:
+        """Register a channel; returns its index for ``batch``."""
+        import foxglove
+        ch = foxglove.Channel(topic, schema=foxglove.Schema(name=schema_name, encoding=schema_encoding, data=schema),
+                              message_encoding=message_encoding, context=self._ctx, metadata=metadata)
+        self._logs.append((ch, ch.base.log))
+        return len(self._logs) - 1
+
+    def scene(self, bodies: list) -> None:
+        """Set up /scene and /tf for these visual bodies (see Recorder)."""
+        import foxglove.channels as fc
+        self._scene = (fc.SceneUpdateChannel("/scene", context=self._ctx),
+                       fc.FrameTransformsChannel("/tf", context=self._ctx), bodies, _scene_update(bodies))
+        self._next_scene_refresh = 0
+
+    def metadata(self, name: str, record: dict) -> None:
+        self._writer.write_metadata(name, record)
+
+    def attach(self, log_time: int, name: str, media_type: str, data: bytes) -> None:
+        self._writer.attach(log_time=log_time, create_time=time.time_ns(), name=name, media_type=media_type,
+                            data=data)
+
+    def batch(self, streams: list, scene_times: list, scene_poses: list) -> int:
+        """Write packed messages of several channels and scene poses, merged in time order.
+
+        ``streams``: (channel index, times int64 (n,), packed bytes, message size).
+        Returns the number of messages written.
+        """
+        parts = [np.asarray(t, dtype=np.int64) for _, t, _, _ in streams]
+        if scene_times:
+            parts.append(np.asarray(scene_times, dtype=np.int64))
+        if not parts:
+            return 0
+        times = np.concatenate(parts)
+        which = np.concatenate([np.full(len(p), i) for i, p in enumerate(parts)]).tolist()
+        index = np.concatenate([np.arange(len(p)) for p in parts]).tolist()
+        order = np.argsort(times, kind="stable").tolist()
+        times = times.tolist()
+        logs = [(self._logs[c][1], data, size) for c, _, data, size in streams]
+        n_streams = len(logs)
+        written = 0
+        for j in order:
+            w, i, t = which[j], index[j], times[j]
+            if w < n_streams:
+                log, data, size = logs[w]
+                log(data[i * size:(i + 1) * size], t, None)
+            else:
+                written += self._scene_message(t, scene_poses[i])
+            written += 1
+        return written
+
+    def _scene_message(self, t: int, poses) -> int:
+        scene_ch, tf_ch, bodies, update = self._scene
+        extra = 0
+        if t >= self._next_scene_refresh:
+            scene_ch.log(update, log_time=t)
+            self._next_scene_refresh = t + 1_000_000_000
+            extra = 1
+        tf_ch.log(_transforms(bodies, poses, t), log_time=t)
+        return extra
+
+    def event(self, t_ns: int, level: str, message: str) -> None:
+        import foxglove.channels as fc
+        from foxglove.messages import Log, LogLevel, Timestamp
+        if self._events is None:
+            self._events = fc.LogChannel("/events", context=self._ctx)
+        msg = Log(timestamp=Timestamp(t_ns // 1_000_000_000, t_ns % 1_000_000_000),
+                  level=getattr(LogLevel, _LEVELS.get(level, "Info")), message=message, name="cosim")
+        self._events.log(msg, log_time=t_ns)
+
+    def flush(self) -> None:
+        self._writer.flush()
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            for ch, _ in self._logs:
+                ch.close()
+
+
+def _child(conn, args) -> None:
+    """The writer process: apply the calls that arrive, in order, until told to close or orphaned."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle; we finish the file
+    sink = None
+    try:
+        sink = McapSink(*args)
+        conn.send(("ok", None))
+        while True:
+            try:
+                name, payload = pickle.loads(conn.recv_bytes())
+            except (EOFError, OSError):
+                break                               # the parent is gone: close what we have
+            result = getattr(sink, name)(*payload)
+            if name == "close":
+                conn.send(("ok", None))
+                return
+            if name == "channel":
+                conn.send(("ok", result))
+    except BaseException as exc:  # report to the parent, which turns it into a RunError
+        try:
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        except OSError:
+            pass
+    finally:
+        if sink is not None:
+            sink.close()
+
+
+class ProcessSink:
+    """An McapSink in a child process; same calls, forwarded in order."""
+
+    def __init__(self, path: str, chunk_size: int, compression: str, context):
+        parent, child = context.Pipe()
+        self._conn = parent
+        self._proc = context.Process(target=_child, args=(child, (path, chunk_size, compression)),
+                                     name="cosim-log-writer", daemon=True)
+        self._proc.start()
+        child.close()
+        self._answer()
+
+    def _answer(self):
+        if not self._conn.poll(30.0):
+            raise RunError("the log writer process did not answer within 30 s")
+        status, value = self._conn.recv()
+        if status == "error":
+            if value.startswith("InputError"):
+                raise InputError(value.split(": ", 1)[1])
+            raise RunError(f"the log writer process failed: {value}")
+        return value
+
+    def _send(self, name: str, *payload) -> None:
+        try:
+            self._conn.send_bytes(pickle.dumps((name, payload), protocol=pickle.HIGHEST_PROTOCOL))
+        except (BrokenPipeError, OSError):
+            detail = ""
+            if self._conn.poll(0):
+                try:
+                    detail = ": " + str(self._conn.recv()[1])
+                except (EOFError, OSError):
+                    pass
+            raise RunError(f"the log writer process died (exit code {self._proc.exitcode}){detail}") from None
+
+    def channel(self, *args) -> int:
+        self._send("channel", *args)
+        return self._answer()
+
+    def scene(self, bodies) -> None:
+        self._send("scene", bodies)
+
+    def metadata(self, name, record) -> None:
+        self._send("metadata", name, record)
+
+    def attach(self, log_time, name, media_type, data) -> None:
+        self._send("attach", log_time, name, media_type, data)
+
+    def batch(self, streams, scene_times, scene_poses) -> int:
+        self._send("batch", streams, scene_times, scene_poses)
+        return sum(len(t) for _, t, _, _ in streams) + len(scene_times)
+
+    def event(self, t_ns, level, message) -> None:
+        self._send("event", t_ns, level, message)
+
+    def flush(self) -> None:
+        self._send("flush")
+
+    def close(self) -> None:
+        if self._proc is None:
+            return
+        try:
+            self._send("close")
+            self._answer()
+        finally:
+            self._proc.join(timeout=60)
+            self._conn.close()
+            self._proc = None
+
+
+def open_sink(path: str, chunk_size: int, compression: str, mode: str = "auto"):
+    """A sink for ``path``: "process" (a child writer), "inline", or "auto" (process when safe)."""
+    if mode not in ("auto", "process", "inline"):
+        raise InputError(f"writer mode {mode!r} is not auto, process or inline")
+    if mode == "auto":
+        daemonic = multiprocessing.current_process().daemon
+        threads = threading.active_count() > 1
+        mode = "process" if os.name == "posix" and not daemonic and not threads else "inline"
+    if mode == "inline":
+        return McapSink(path, chunk_size, compression)
+    # fork is fast and safe here: no other thread runs, and the child only writes a file
+    return ProcessSink(path, chunk_size, compression, multiprocessing.get_context("fork"))
+
+
+def _scene_update(bodies):
+    """One frame-locked entity per body, drawn in the body's own frame."""
+    from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity,
+                                   SceneUpdate, SpherePrimitive, Vector3)
+    entities = []
+    for body in bodies:
+        rgba = body.get("rgba", (0.6, 0.6, 0.6, 1.0))
+        color = Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+        pos = body.get("offset", (0.0, 0.0, 0.0))
+        quat = body.get("offset_quat", (1.0, 0.0, 0.0, 0.0))
+        pose = Pose(position=Vector3(x=pos[0], y=pos[1], z=pos[2]),
+                    orientation=Quaternion(x=quat[1], y=quat[2], z=quat[3], w=quat[0]))
+        size = body["size"]
+        kind = body["kind"]
+        prims = {}
+        if kind in ("capsule", "cylinder"):
+            prims["cylinders"] = [CylinderPrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
+                                                    bottom_scale=1.0, top_scale=1.0, color=color)]
+        elif kind == "sphere":
+            prims["spheres"] = [SpherePrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
+                                                color=color)]
+        else:
+            prims["cubes"] = [CubePrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
+                                            color=color)]
+        entities.append(SceneEntity(frame_id=body["name"], id=body["name"], frame_locked=True, **prims))
+    return SceneUpdate(entities=entities)
+
+
+def _transforms(bodies, poses, t_ns: int):
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+    stamp = Timestamp(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+    return FrameTransforms(transforms=[
+        FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=body["name"],
+                       translation=Vector3(x=p[0], y=p[1], z=p[2]),
+                       rotation=Quaternion(x=p[4], y=p[5], z=p[6], w=p[3]))
+        for body, p in zip(bodies, np.asarray(poses).tolist())])
