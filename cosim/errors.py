@@ -13,6 +13,8 @@ where they are raised.
         ``UnreachablePoseError``: a platform position no leg chain can reach.
         ``ScenarioError``: a scenario or sweep file that does not validate.
         ``WiringError``: a system whose connections or rates do not fit.
+        ``BadFMUError``: an FMU file that cannot be used (missing, corrupt,
+        model exchange only, no binary for this platform).
 
     ``RunError`` (also a ``RuntimeError``): something failed while running.
     The CLI exits with status 1.
@@ -49,6 +51,10 @@ class ScenarioError(InputError):
 
 class WiringError(InputError):
     """A system whose connections, names or rates are inconsistent."""
+
+
+class BadFMUError(InputError):
+    """An FMU file that cannot be used here."""
 
 
 class RunError(CosimError, RuntimeError):

@@ -15,10 +15,11 @@ then Boolean, each in modelDescription order; integers and booleans travel as
 float64 (rounded / nonzero on the way in). Parameters are set by name before
 initialisation; an unknown name lists the valid ones.
 
-Errors: a status above warning from any call becomes :class:`FMUError` naming
-the participant, the call, the simulated time and the FMU's last logged
-messages. A missing or corrupt file, a model-exchange-only FMU, and an FMU
-without a binary for this platform are FMUErrors raised by the constructor.
+Errors: a status above warning from any call becomes :class:`FMUError` (a
+run error) naming the participant, the call, the simulated time and the FMU's
+last logged messages. A missing or corrupt file, a model-exchange-only FMU,
+and an FMU without a binary for this platform are :class:`BadFMUError` (bad
+input) raised by the constructor.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import FMUError, InputError
+from cosim.errors import BadFMUError, FMUError, InputError
 from cosim.master.participant import Participant, Port
 
 _REAL = {"Real", "Float64", "Float32"}
@@ -53,23 +54,28 @@ def read_description(path):
     import fmpy
     path = Path(path)
     if not path.is_file():
-        raise FMUError(f"FMU {path} does not exist")
+        raise BadFMUError(f"FMU {path} does not exist")
     if not zipfile.is_zipfile(path):
-        raise FMUError(f"{path} is not an FMU (not a zip archive)")
+        raise BadFMUError(f"{path} is not an FMU (not a zip archive)")
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for malformed files
-        raise FMUError(f"{path} is not a readable FMU: {exc}") from None
+        raise BadFMUError(f"{path} is not a readable FMU: {exc}") from None
     if md.fmiVersion not in ("2.0", "3.0"):
-        raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported; use an FMI 2.0 or 3.0 FMU")
+        raise BadFMUError(f"{path}: FMI {md.fmiVersion} is not supported; use an FMI 2.0 or 3.0 FMU")
     if md.coSimulation is None:
-        raise FMUError(f"{path} has no co-simulation interface (model exchange only); "
-                       "export it as a co-simulation FMU")
-    platforms = fmpy.supported_platforms(str(path))
+        raise BadFMUError(f"{path} has no co-simulation interface (model exchange only); "
+                          "export it as a co-simulation FMU")
+    # the binary where the standard puts it for this machine (fmpy.supported_platforms names
+    # platforms the FMI 2 way for both versions and knows no aarch64, so look for the file itself)
     here = fmpy.platform if md.fmiVersion == "2.0" else fmpy.platform_tuple
-    if here not in platforms:
-        raise FMUError(f"{path} has binaries for {', '.join(platforms) or 'no platform'}, "
-                       f"not for this machine ({here})")
+    binary = f"binaries/{here}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+    if binary not in names:
+        present = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+        raise BadFMUError(f"{path} has binaries for {', '.join(present) or 'no platform'}, "
+                          f"not for this machine ({here}: no {binary})")
     return md
 
 
@@ -122,12 +128,11 @@ class FMUParticipant(Participant):
         try:
             if self.fmi_version == "2.0":
                 self._fmu = fmi2.FMU2Slave(**kwargs)
-            else:
-                kwargs["instantiationToken"] = kwargs.pop("guid")
+            else:   # fmpy passes the FMI 3 instantiation token as "guid" too
                 self._fmu = fmi3.FMU3Slave(**kwargs)
         except Exception as exc:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
-            raise FMUError(f"{self.path}: cannot load its binary: {exc}") from None
+            raise BadFMUError(f"{self.path}: cannot load its binary: {exc}") from None
         self._instantiated = False
         self._bind_buffers()
 

@@ -3,8 +3,10 @@
 The reader scans the MCAP file from the start with the ``mcap`` package's
 stream reader rather than through its summary, so that a file without a
 summary (the recorder was killed) or cut in the middle of a chunk (the disk
-filled up) still yields every complete chunk before the damage; such a log
-is marked ``truncated`` and the problem is said in ``problems``. It needs
+filled up) still yields every complete chunk before the damage. Such a log,
+and one whose run did not end normally (no "result" metadata, or a writer
+that outlived a killed simulation), is marked ``truncated`` and the problem
+is said in ``problems``. It needs
 nothing of the master: signals are decoded from the schemas and channel
 metadata the recorder wrote.
 """
@@ -164,6 +166,11 @@ def read_log(path) -> RunLog:
             problems.append(f"unreadable data after the last complete chunk ({type(exc).__name__}: {exc})")
     if not complete and not problems:
         problems.append("file has no summary (the writer did not close it: killed or crashed)")
+    result = metadata.get("result")
+    if result is None and schemas.LOG_MARKER in metadata:
+        problems.append("the run did not record how it ended (no 'result' metadata): it was cut short")
+    elif result is not None and result.get("stop_reason", "").startswith("killed"):
+        problems.append(result["stop_reason"])
 
     if schemas.LOG_MARKER not in metadata:
         if not channels and not metadata:
@@ -194,7 +201,7 @@ def read_log(path) -> RunLog:
             events.extend(_decode_events(schema, data, times[cid]))
     events.sort(key=lambda e: e.t_ns)
     return RunLog(path=path, signals=signals, events=events, metadata=metadata, attachments=attachments,
-                  truncated=not complete or bool(problems), problems=problems, message_counts=counts)
+                  truncated=bool(problems), problems=problems, message_counts=counts)
 
 
 _LEVEL_NAMES = {0: "unknown", 1: "debug", 2: "info", 3: "warning", 4: "error", 5: "fatal"}

@@ -7,10 +7,11 @@ writes them. Two sinks with the same calls:
 ``ProcessSink``   runs an McapSink in a child process and forwards every call
                   through a pipe, in order. The writer's own cost (about 3 us
                   a message, most of the recording's cost) then runs on another
-                  core, in parallel with the simulation. If the parent dies,
-                  the child sees the pipe close and still writes what it got and
-                  closes the file with its summary; if the child dies, the next
-                  call raises RunError and the run stops on that fault.
+                  core, in parallel with the simulation. If the parent dies
+                  (even by SIGKILL), the child sees the pipe close, writes what
+                  it got, records the stop reason "killed: ..." and closes the
+                  file with its summary; if the child dies, the next call
+                  raises RunError and the run stops on that fault.
 
 A child cannot be started from a daemonic process (e.g. a Dask worker), and
 forking a process that runs other threads is unsafe; ``open_sink`` falls back
@@ -131,9 +132,12 @@ class McapSink:
                 ch.close()
 
 
-def _child(conn, args) -> None:
+def _child(conn, parent_end, args) -> None:
     """The writer process: apply the calls that arrive, in order, until told to close or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle; we finish the file
+    # the fork copied the parent's end of the pipe: close it, or the pipe never reports the
+    # parent's death (end of file) and an orphaned writer would wait for ever
+    parent_end.close()
     sink = None
     try:
         sink = McapSink(*args)
@@ -142,7 +146,10 @@ def _child(conn, args) -> None:
             try:
                 name, payload = pickle.loads(conn.recv_bytes())
             except (EOFError, OSError):
-                break                               # the parent is gone: close what we have
+                # the parent is gone without closing: say so, and close what we have
+                sink.metadata("result", {"stop_reason": "killed: the simulating process ended without "
+                                                        "closing the log; everything it sent is here"})
+                break
             result = getattr(sink, name)(*payload)
             if name == "close":
                 conn.send(("ok", None))
@@ -165,7 +172,7 @@ class ProcessSink:
     def __init__(self, path: str, chunk_size: int, compression: str, context):
         parent, child = context.Pipe()
         self._conn = parent
-        self._proc = context.Process(target=_child, args=(child, (path, chunk_size, compression)),
+        self._proc = context.Process(target=_child, args=(child, parent, (path, chunk_size, compression)),
                                      name="cosim-log-writer", daemon=True)
         self._proc.start()
         child.close()
