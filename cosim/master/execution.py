@@ -40,7 +40,13 @@ class StopRun(Exception):
 
 
 class Observer:
-    """Reads the system as it runs. Every method is optional."""
+    """Reads the system as it runs. Every method is optional.
+
+    ``sample_every_ns`` (optional attribute, set before ``start``): call ``sample``
+    only every that much simulated time instead of at every master step.
+    """
+
+    sample_every_ns: int | None = None
 
     def start(self, system: System, t_ns: int) -> None:
         """Before the first exchange."""
@@ -130,6 +136,7 @@ class Execution:
                 p.initialize(0)
             for obs in observers:
                 obs.start(sysm, 0)
+            sampled = [(obs, max(1, int(obs.sample_every_ns or dt) // dt)) for obs in observers]
             try:
                 H = sysm.hyperperiod
                 every = self.progress_every
@@ -146,8 +153,9 @@ class Execution:
                         get(view)
                     for gather, setter in plain_set:
                         setter(gather(t))
-                    for obs in observers:
-                        obs.sample(t, k % H)
+                    for obs, stride in sampled:
+                        if k % stride == 0:
+                            obs.sample(t, k % H)
                     for do_step, step_ns in steppers:
                         do_step(t, step_ns)
                     k += 1
@@ -198,8 +206,9 @@ class Execution:
             plain_get = [(s.participant.get_outputs, _writable_view(sysm, s)) for s in plain]
             feed_plan = [(self._gatherer(s, by_target.get(s.participant.name, ())), s.participant.set_inputs,
                           s.participant.get_outputs, _writable_view(sysm, s)) for s in feeds]
+            # a participant without inputs has nothing to take
             plain_set = [(self._gatherer(s, by_target.get(s.participant.name, ())), s.participant.set_inputs)
-                         for s in plain]
+                         for s in plain if len(s.participant.inputs)]
             steppers = [(s.participant.do_step, int(s.participant.step_ns)) for s in plain + feeds]
             plans.append((plain_get, feed_plan, plain_set, steppers))
         return plans

@@ -44,11 +44,10 @@ class DivergenceMonitor(Observer):
         self.bounds = list(bounds)
         self.norm_groups = list(norm_groups)
         self.every_ns = int(every_ns)
+        self.sample_every_ns = self.every_ns       # the master calls sample() only this often
 
     def start(self, system: System, t_ns: int) -> None:
         self.system = system
-        self.stride = max(1, self.every_ns // system.master_step_ns)
-        self.k = 0
         self.index = np.array([system.signal(b.participant, b.output) for b in self.bounds], dtype=np.intp)
         self.low = np.array([b.low for b in self.bounds])
         self.high = np.array([b.high for b in self.bounds])
@@ -56,9 +55,6 @@ class DivergenceMonitor(Observer):
                        for p, outs, limit, what in self.norm_groups]
 
     def sample(self, t_ns: int, phase: int) -> None:
-        self.k += 1
-        if self.k % self.stride:
-            return
         out = self.system.outputs
         if not np.all(np.isfinite(out)):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
