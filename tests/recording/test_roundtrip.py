@@ -105,3 +105,42 @@ def test_a_fault_leaves_a_valid_log_with_the_fault_recorded(tmp_path):
     assert log["plant"].t_ns[-1] == 50_000_000
     errors = [e for e in log.events if e.level == "error"]
     assert errors and "failed on purpose" in errors[0].message and errors[0].t_ns == 50_000_000
+
+
+def _library_rows(path, topic):
+    """Every message of a topic as decoded by the mcap package alone: (times, rows)."""
+    from mcap.reader import make_reader
+    times, rows = [], []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=[topic]):
+            times.append(message.log_time)
+            rows.append(np.frombuffer(message.data[4:], dtype="<f8"))
+    return np.array(times), np.array(rows)
+
+
+def test_fast_chunk_split_equals_the_mcap_package(tmp_path):
+    path = tmp_path / "run.mcap"
+    run_recorded(path, duration_ns=2_000_000_000, chunk_size=64 * 1024)
+    log = read_log(path)
+    for name in ("plant", "controller"):
+        t, rows = _library_rows(path, f"/{name}")
+        np.testing.assert_array_equal(log[name].t_ns, t)
+        np.testing.assert_array_equal(log[name].values, rows)
+
+
+def test_a_chunk_whose_index_was_cut_off_is_still_read(tmp_path):
+    from mcap.reader import make_reader
+    path = tmp_path / "run.mcap"
+    run_recorded(path, duration_ns=2_000_000_000, chunk_size=32 * 1024)
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    assert len(chunks) > 3
+    second = chunks[1]
+    cut = tmp_path / "cut.mcap"
+    # end the file right after the second chunk, before the message indexes that follow it
+    cut.write_bytes(path.read_bytes()[: second.chunk_start_offset + second.chunk_length])
+    log, whole = read_log(cut), read_log(path)
+    assert log.truncated
+    n = len(log["plant"])
+    assert n > 0 and log["plant"].t_ns[-1] >= second.message_end_time - 500_000
+    np.testing.assert_array_equal(log["plant"].values, whole["plant"].values[:n])
