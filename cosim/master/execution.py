@@ -145,30 +145,19 @@ class Execution:
                     if self._interrupted:
                         reason = "interrupted"
                         break
-                    plain_get, feeds, plain_set, steppers = plans[k % H]
-                    for get, view in plain_get:
-                        get(view)
-                    for gather, setter, get, view in feeds:
-                        setter(gather(t))
-                        get(view)
-                    for gather, setter in plain_set:
-                        setter(gather(t))
+                    plan = plans[k % H]
+                    _exchange(plan, t, take_inputs=True)
                     for obs, stride in sampled:
                         if k % stride == 0:
                             obs.sample(t, k % H)
-                    for do_step, step_ns in steppers:
+                    for do_step, step_ns in plan[3]:
                         do_step(t, step_ns)
                     k += 1
                     t += dt
                     if progress is not None and k % every == 0:
                         progress(t)
-                # the final exchange, so the state at the end is observed too
-                plain_get, feeds, _, _ = plans[k % H]
-                for get, view in plain_get:
-                    get(view)
-                for gather, setter, get, view in feeds:
-                    setter(gather(t))
-                    get(view)
+                # the final exchange, so the state at the end is observed too (by every observer)
+                _exchange(plans[k % H], t, take_inputs=False)
                 for obs in observers:
                     obs.sample(t, k % H)
             except StopRun as stop:
@@ -269,6 +258,19 @@ class Execution:
                 errors.append(exc)
         if errors:
             raise errors[0]
+
+
+def _exchange(plan, t: int, take_inputs: bool) -> None:
+    """Passes 1-3 of the exchange at t (cosim.master.system): outputs, feedthrough, inputs."""
+    plain_get, feeds, plain_set, _ = plan
+    for get, view in plain_get:
+        get(view)
+    for gather, setter, get, view in feeds:
+        setter(gather(t))
+        get(view)
+    if take_inputs:
+        for gather, setter in plain_set:
+            setter(gather(t))
 
 
 def _writable_view(sysm: System, slot) -> np.ndarray:
