@@ -1,0 +1,56 @@
+"""cosim ik / modes / accuracy: JSON for scripts, one-line errors with exit status 2."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cosim.kinematics import inverse_kinematics, leg_directions
+
+COSIM = [sys.executable, "-m", "cosim.cli"]
+
+
+def cosim(*args):
+    return subprocess.run(COSIM + list(args), capture_output=True, text=True)
+
+
+def test_ik_json_matches_the_library():
+    r = cosim("ik", "0.1", "0.04", "-0.93", "--json")
+    assert r.returncode == 0
+    out = json.loads(r.stdout)
+    np.testing.assert_allclose(out["q"], inverse_kinematics([0.1, 0.04, -0.93]), rtol=1e-15)
+    np.testing.assert_allclose(out["u"], leg_directions([0.1, 0.04, -0.93]), rtol=1e-15)
+
+
+@pytest.mark.parametrize("legs", ["1,2", "1,3"])
+def test_modes_at_the_simulation1_goal_print_two_solutions(legs):
+    r = cosim("modes", "0", "-0.25", "-0.7", "--legs", legs, "--json")
+    out = json.loads(r.stdout)
+    assert out["legs"] == [int(x) for x in legs.split(",")] and not out["infinite"]
+    assert len(out["solutions"]) == 2
+    human = cosim("modes", "0", "-0.25", "-0.7", "--legs", legs)
+    assert "2 solution(s)" in human.stdout and "this pose" in human.stdout
+
+
+def test_accuracy_json():
+    out = json.loads(cosim("accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--json").stdout)
+    assert 2.0e-4 < out["max_error_m"] < 2.5e-4          # 0.224 mm, the paper's 0.22 mm
+    assert "mm" in cosim("accuracy", "0", "-0.3", "-0.85", "--legs", "1,3").stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["ik", "0", "0", "-2"], "out of reach of leg 1"),
+    (["modes", "0", "-0.25", "-0.7", "--legs", "1"], "1 leg"),
+    (["modes", "0", "-0.25", "-0.7", "--legs", "1,5"], "unknown leg 5"),
+    (["modes", "0", "-0.25", "-0.7", "--legs", "1,1"], "repeats a leg"),
+    (["ik", "x", "0", "-0.7"], "'x' is not a number"),
+    (["ik", "nan", "0", "-0.7"], "not a finite number"),
+    (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "-1"], "must be positive"),
+    (["ik", "0", "0"], "required"),
+])
+def test_bad_input_is_one_line_and_status_2(args, message):
+    r = cosim(*args)
+    assert r.returncode == 2
+    assert message in r.stderr and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert r.stdout == ""
