@@ -16,7 +16,12 @@ Measured three ways, for FMI 2.0 and FMI 3.0, side by side in one process:
 ``floor``
     four raw calls that do no work (reading the status between samples): the
     price of crossing from Python into C four times, which bounds ``raw`` from
-    below whatever the C code does.
+    below whatever the C code does;
+``participant``
+    what the co-simulation runs: cosim.master.fmu.FMUParticipant's
+    set_inputs, do_step and get_outputs, which call the C functions of the
+    library fmpy loaded through ctypes prototypes made once, arguments
+    prebuilt (``fmu_sample_participant_us``).
 
 Every sample recomputes the law (new inputs were set), legs {1,3}: the forward
 kinematics runs too. Figures are medians over repetitions; spread = (max - min) / 2.
@@ -152,7 +157,31 @@ def run(quick: bool = False) -> dict:
                 s.freeInstance()
         finally:
             shutil.rmtree(unzipdir, ignore_errors=True)
+        median, spread = summary(interleaved({"p": _participant_sampler(version, n)}, reps)["p"], 1e6 / n)
+        prefix = "fmu" if version == 2 else "fmu3"
+        out[f"{prefix}_sample_participant_us"] = median
+        out[f"{prefix}_sample_participant_us_spread"] = spread
     return out
+
+
+def _participant_sampler(version: int, n: int):
+    """n samples through FMUParticipant, as the master makes them."""
+    from cosim.master.fmu import FMUParticipant
+    p = FMUParticipant(ensure_fmu(version, quiet=True), "controller", step_ns=1_000_000)
+    p.initialize(0)
+    values = np.array(_inputs())
+    outputs = np.empty(len(p.outputs))
+    state = {"t": 0}
+
+    def fn():
+        t = state["t"]
+        for _ in range(n):
+            p.set_inputs(values)
+            p.get_outputs(outputs)
+            p.do_step(t, 1_000_000)
+            t += 1_000_000
+        state["t"] = t
+    return fn
 
 
 if __name__ == "__main__":
