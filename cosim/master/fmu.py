@@ -346,27 +346,36 @@ class FMUParticipant(Participant):
 
 
 _FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}
-_FMI2_CALLBACKS = []
+_FMI2_STATE: dict = {}
+
+
+def _route_fmi2_message(env, instance, status, category, message) -> None:
+    target = _FMI2_ROUTES.get(instance if isinstance(instance, bytes) else str(instance).encode())
+    if target is not None:
+        target._record(status, category, message)
 
 
 def _fmi2_callbacks(fmi2):
-    """The one FMI 2 callback structure of the process, created on first use."""
-    if not _FMI2_CALLBACKS:
-        def log(env, instance, status, category, message):
-            target = _FMI2_ROUTES.get(instance if isinstance(instance, bytes) else str(instance).encode())
-            if target is not None:
-                target._record(status, category, message)
+    """The one FMI 2 callback structure of the process, its logger (re)installed.
+
+    fmpy formats FMI 2's C varargs in a native proxy that calls the Python logger
+    installed last in the process; any other code that instantiates an FMI 2 FMU
+    takes it over. So every instantiation of ours installs the router again.
+    """
+    if not _FMI2_STATE:
         callbacks = fmi2.fmi2CallbackFunctions()
-        callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(log)
         callbacks.allocateMemory = fmi2.defaultCallbacks.allocateMemory
         callbacks.freeMemory = fmi2.defaultCallbacks.freeMemory
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(ctypes.byref(callbacks))   # formats the C varargs
-        except Exception:
-            pass
-        _FMI2_CALLBACKS.append(callbacks)
-    return _FMI2_CALLBACKS[0]
+        _FMI2_STATE["callbacks"] = callbacks
+        _FMI2_STATE["logger"] = fmi2.fmi2CallbackLoggerTYPE(_route_fmi2_message)
+    callbacks = _FMI2_STATE["callbacks"]
+    callbacks.logger = _FMI2_STATE["logger"]
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(callbacks))   # formats the C varargs, then calls the router
+    except Exception:
+        pass
+    return callbacks
 
 
 def _port(v, md) -> Port:
