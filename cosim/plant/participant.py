@@ -185,6 +185,8 @@ class QuattroPlant(Participant):
         self._keep = False
         self._log_sens = np.empty((1024, self.model.nsensordata))
         self._log_t = np.empty(1024, dtype=np.int64)
+        self._log_out = np.empty((1024, len(OUTPUTS)))
+        self._log_done = np.zeros(1024, dtype=bool)
         self._log_n = 0
         self._warnings = d.warning.number                  # a live view of the counters
         self._no_warnings = np.zeros_like(self._warnings).tobytes()
@@ -216,6 +218,10 @@ class QuattroPlant(Participant):
         if not self._out_valid:
             self._outputs_from(self._sensordata, self._last_out)
             self._out_valid = True
+            if self._keep and self._log_n and not self._log_done[self._log_n - 1]:
+                # the last kept step is this state: log exactly what the exchange sees
+                self._log_out[self._log_n - 1] = self._last_out
+                self._log_done[self._log_n - 1] = True
         out[:] = self._last_out
 
     def _outputs_from(self, sensors: np.ndarray, out: np.ndarray) -> None:
@@ -251,6 +257,7 @@ class QuattroPlant(Participant):
             if self._log_n + self.substeps > len(self._log_t):
                 self._grow_log()
             sens, times, n = self._log_sens, self._log_t, self._log_n
+            self._log_done[n:n + self.substeps] = False
             for k in range(1, self.substeps + 1):
                 step2()
                 step1()
@@ -286,6 +293,8 @@ class QuattroPlant(Participant):
         # the recorder drains every batch, so this only happens with long batches
         self._log_sens = np.concatenate([self._log_sens, np.empty_like(self._log_sens)])
         self._log_t = np.concatenate([self._log_t, np.empty_like(self._log_t)])
+        self._log_out = np.concatenate([self._log_out, np.empty_like(self._log_out)])
+        self._log_done = np.concatenate([self._log_done, np.zeros_like(self._log_done)])
 
     def _log_append(self, t_ns: int) -> None:
         n = self._log_n
@@ -293,23 +302,25 @@ class QuattroPlant(Participant):
             self._grow_log()
         self._log_sens[n] = self._sensordata
         self._log_t[n] = t_ns
+        self._log_done[n] = False
         self._log_n = n + 1
 
     def drain_samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Outputs of every physics step kept since the last drain.
 
-        Returns (t_ns (n,), rows (n, n_outputs)), new arrays, in time order; the
-        outputs are decoded from the kept sensors in one vectorised pass, the
-        same arithmetic as :meth:`get_outputs`.
+        Returns (t_ns (n,), rows (n, n_outputs)), new arrays, in time order. Each
+        row is computed by the same routine as :meth:`get_outputs` (the rows of
+        exchange instants are the very values the exchange saw), so a log holds
+        exactly what the plant output, whatever the recorder's batch size.
         """
         n = self._log_n
         self._log_n = 0
-        buf = self._log_sens[:n] @ self._output_map.T
-        quat = buf[:, _I_QUAT:_I_QUAT + 4]
-        buf[:, _I_TILT] = 2.0 * np.arctan2(np.sqrt(np.sum(quat[:, 1:] ** 2, axis=1)), np.abs(quat[:, 0]))
-        gaps = buf[:, len(OUTPUTS):].reshape(n, 8, 3)
-        buf[:, _I_RESIDUAL] = np.sqrt(np.max(np.sum(gaps * gaps, axis=2), axis=1)) if n else 0.0
-        return self._log_t[:n].copy(), np.ascontiguousarray(buf[:, :len(OUTPUTS)])
+        out, done, sens = self._log_out, self._log_done, self._log_sens
+        for k in range(n):
+            if not done[k]:
+                self._outputs_from(sens[k], out[k])
+        done[:n] = False
+        return self._log_t[:n].copy(), out[:n].copy()
 
     # ------------------------------------------------------------- checks
     def _check_warnings(self, when: str) -> None:
