@@ -154,9 +154,15 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     return system, observers, manipulators, plant, log_path
 
 
-def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: bool = False) -> RunSummary:
-    """Build and run a scenario; the summary says how it ended."""
-    system, observers, manipulators, plant, log_path = build(s, record=record, output=output, quiet=quiet)
+def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: bool = False,
+        observers=()) -> RunSummary:
+    """Build and run a scenario; the summary says how it ended.
+
+    ``observers``: extra read-only observers (cosim.master.Observer), run before
+    the recorder; e.g. the sweep's per-run metrics.
+    """
+    system, built, manipulators, plant, log_path = build(s, record=record, output=output, quiet=quiet)
+    observers = built[:1] + list(observers) + built[1:]      # monitor, the caller's, recorder
     execution = Execution(system, observers, manipulators, progress=progress)
     result = execution.run(s.duration_ns)
     P = np.array([system.outputs[system.signal("plant", f"P.{a}")] for a in "xyz"])

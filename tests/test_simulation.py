@@ -197,3 +197,42 @@ def test_generic_system_of_fmi2_and_fmi3_fmus_without_the_plant(tmp_path):
     assert a.ports == b.ports and "qdot_cmd[1]" in a.ports
     np.testing.assert_array_equal(a.values, b.values)
     assert np.linalg.norm(a.group("qdot_cmd")[-1]) > 0
+
+
+def test_fmu_messages_reach_the_run_even_after_another_fmi2_user_took_the_logger():
+    # fmpy's FMI 2 logger proxy is process-wide: the last instantiation installs its logger
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from cosim.fmu import ensure_fmu
+    path = ensure_fmu(2, quiet=True)
+    md = read_model_description(str(path))
+    other = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="someone else")
+    other.instantiate(loggingOn=True)
+    try:
+        s = scenario.load(SIM1["13"], ["duration=0.5", 'fault.target="controller"', 'fault.input="u[1,1]"',
+                                       "fault.time=0.1"])
+        assert "u[1,1] = nan is not finite" in simulation.run(s, record=False, quiet=True).stop_reason
+    finally:
+        other.freeInstance()
+
+
+def test_the_log_holds_exactly_the_values_the_participants_exchanged(tmp_path):
+    from cosim.master import Execution, Observer
+
+    class Capture(Observer):
+        def start(self, system, t_ns):
+            self.view, self.rows, self.times = system.output_view("plant"), [], []
+
+        def sample(self, t_ns, phase):
+            self.rows.append(self.view.copy())
+            self.times.append(t_ns)
+
+    s = scenario.load(SIM1["12"], ["duration=0.4"])
+    system, observers, manipulators, _, path = simulation.build(s, output=tmp_path / "x.mcap", quiet=True)
+    capture = Capture()
+    Execution(system, observers[:1] + [capture] + observers[1:], manipulators).run(s.duration_ns)
+    plant = read_log(path)["plant"]
+    index = np.searchsorted(plant.t_ns, capture.times)
+    assert np.array_equal(plant.t_ns[index], capture.times)
+    assert plant.values[index].tobytes() == np.array(capture.rows).tobytes()   # bit for bit
