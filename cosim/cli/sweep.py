@@ -1,10 +1,18 @@
-"""Verbs on the sampled-loop model and sweeps: predict (and sweep, when it lands)."""
+"""Verbs on the sampled-loop model and sweeps: ``cosim predict`` and ``cosim sweep``."""
 from __future__ import annotations
 
-from cosim.cli._common import add_json, finite_float, positive_float, print_json
+import argparse
+import sys
+
+from cosim.cli._common import add_json, finite_float, positive_float, print_json, table
 
 
 def register(subparsers) -> None:
+    _register_predict(subparsers)
+    _register_sweep(subparsers)
+
+
+def _register_predict(subparsers) -> None:
     p = subparsers.add_parser("predict", help="predict stability and settling of the sampled loop",
                               description="Linear model of the sampled visual-servo loop (python-control): "
                                           "zero-order hold at the period, the latency, and the plant's velocity "
@@ -37,3 +45,83 @@ def _predict(args) -> int:
     print(f"stability limit   period < {1e3 * limit:.1f} ms at this latency fraction "
           f"({100 * args.latency / args.period:.0f} % of the period)")
     return 0
+
+
+# -- cosim sweep ------------------------------------------------------------------------------
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return n
+
+
+def _register_sweep(subparsers) -> None:
+    p = subparsers.add_parser("sweep", help="run a scenario over a grid of values on Dask, against the model",
+                              description="Run a sweep file (a base scenario plus [grid] lists and/or [[points]] "
+                                          "of scenario keys, see docs/sweeps.md) as parallel runs on Dask, and "
+                                          "write one result table (results.csv), figures against the sample "
+                                          "period with the model's prediction, and sweep.md. Runs that diverge "
+                                          "or fail are rows of the table. Exit status 0 when every point ran "
+                                          "(whatever its outcome), 2 on bad input.")
+    p.add_argument("sweep", help="sweep file, e.g. scenarios/sweeps/period_latency.toml")
+    p.add_argument("-o", "--output", metavar="DIR", help="output directory (default: sweeps/NAME)")
+    p.add_argument("--workers", type=_workers, default=None, metavar="N",
+                   help="worker processes of the embedded Dask cluster (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use a running Dask scheduler (tcp://host:port) and its workers instead")
+    p.add_argument("--logs", action="store_true", help="record every run's MCAP log into DIR/logs/")
+    add_json(p)
+    p.set_defaults(handler=_sweep)
+
+
+def _sweep(args) -> int:
+    from cosim.errors import InputError
+    from cosim.sweep import spec
+    from cosim.sweep.run import default_output, run_sweep
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers applies to the embedded cluster; with --scheduler the cluster's own "
+                         "workers run the points")
+    sweep = spec.load(args.sweep)
+    outdir = args.output or default_output(sweep)
+    bar = None
+    if sys.stderr.isatty() and not args.json:
+        from tqdm import tqdm
+        bar = tqdm(total=len(sweep), unit="run", desc=f"sweep {sweep.name}", file=sys.stderr, leave=False)
+
+    def progress(done, total):
+        bar.update(done - bar.n)
+    try:
+        result = run_sweep(sweep, outdir, workers=args.workers, scheduler=args.scheduler, logs=args.logs,
+                           progress=progress if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        print_json(result.as_json())
+        return 0
+    print(_summary_table(sweep, result.rows))
+    c = result.cluster
+    print(f"{len(result.rows)} runs on {c.workers} worker(s): start-up {c.startup_s:.1f} s, "
+          f"runs {result.run_s:.1f} s wall")
+    for f in result.files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _summary_table(sweep, rows) -> str:
+    import math
+
+    from cosim.sweep.report import _fmt_value, _outcome
+    keys = list(sweep.keys) + (["latency"] if "latency_fraction" in sweep.keys else [])
+
+    def num(x, scale=1.0, fmt="{:.3f}"):
+        return "inf" if x == math.inf else ("-" if not math.isfinite(x) else fmt.format(scale * x))
+    header = ["point", *keys, "model stable", "model settle (s)", "settle (s)", "final err (mm)", "outcome"]
+    body = [[str(r["point"]), *[_fmt_value(k, r[k]) for k in keys],
+             "yes" if r["predicted_stable"] else "no", num(r["predicted_settling_time_s"]),
+             num(r["settling_time_s"]), num(r["final_error_m"], 1e3, "{:.4g}"), _outcome(r)] for r in rows]
+    return table(body, header)
