@@ -17,7 +17,7 @@ def run(quick: bool = False) -> dict:
     grid = np.stack([X, Y, np.full_like(X, -0.85)], axis=-1)
     out = {"ik_1e6_poses_s": ik_med, "ik_1e6_poses_s_spread": ik_spread}
     for legs in [(1, 2), (1, 2, 3, 4)] if quick else ALL_LEG_SETS:
-        med, spread = summary(repeat(lambda: max_position_error(grid, legs, np.radians(0.01), strict=False),
+        med, spread = summary(repeat(lambda legs=legs: max_position_error(grid, legs, np.radians(0.01), strict=False),
                                      max(2, reps // 2)))
         key = "accuracy_map_201_s_legs" + "".join(map(str, legs))
         out[key], out[key + "_spread"] = med, spread

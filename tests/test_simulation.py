@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim import scenario, simulation
-from cosim.errors import BadFMUError, InputError
+from cosim.errors import BadFMUError
 from cosim.kinematics import hidden_forward_kinematics, leg_directions
 from cosim.recording.reader import read_log
 
@@ -62,7 +62,7 @@ def test_every_message_decodes_and_every_schema_is_known(sim1_logs):
                          "quattro_cosim/msg/Controller", "foxglove.Log", "foxglove.SceneUpdate",
                          "foxglove.FrameTransforms"}
         counts = {}
-        for _, channel, _, msg in reader.iter_decoded_messages():
+        for _, channel, _, _decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
         assert counts == {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
         attachments = {a.name for a in reader.iter_attachments()}

@@ -6,7 +6,6 @@ import json
 import math
 import sys
 
-import numpy as np
 
 from cosim.errors import InputError
 from cosim.jsonable import to_jsonable  # noqa: F401 - re-exported for the verb modules

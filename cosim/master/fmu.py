@@ -282,12 +282,12 @@ class FMUParticipant(Participant):
             self._in["int"][:] = np.rint(values[a:b])
         if len(values) > b:
             self._in["bool"][:] = values[b:] != 0
-        for kind, fn, args, name in self._calls["in"]:
+        for _, fn, args, name in self._calls["in"]:
             if fn(*args) > 1:
                 raise self._status_error(name, self._t_ns)
 
     def get_outputs(self, out: np.ndarray) -> None:
-        for kind, fn, args, name in self._calls["out"]:
+        for _, fn, args, name in self._calls["out"]:
             if fn(*args) > 1:
                 raise self._status_error(name, self._t_ns)
         a, b = self._split_out

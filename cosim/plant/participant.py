@@ -266,7 +266,7 @@ class QuattroPlant(Participant):
                 n += 1
             self._log_n = n
         else:
-            for k in range(self.substeps):
+            for _ in range(self.substeps):
                 step2()
                 step1()
         self._fresh = True

@@ -1,7 +1,7 @@
 """Every Jacobian against central finite differences of the function it differentiates."""
 import numpy as np
 
-from cosim.kinematics import (DEFAULT_GEOMETRY as G, arm_vectors, error_matrices, first_order,
+from cosim.kinematics import (arm_vectors, error_matrices, first_order,
                               interaction_matrices, inverse_kinematics, leg_directions, skew)
 from tests.conftest import sample_workspace
 
@@ -65,11 +65,9 @@ def test_each_M_has_rank_two_with_the_expected_null_spaces():
 
 
 def test_N_is_the_derivative_of_the_errors():
-    rng = np.random.default_rng(7)
     goals = sample_workspace(40, seed=8)
     for P, goal in zip(sample_workspace(40, seed=9), goals):
         u_d = leg_directions(goal)
         NT = error_matrices(u_d, interaction_matrices(P))
-        fd = central_difference(lambda X: np.cross(leg_directions(X), u_d), P)
+        fd = central_difference(lambda X, u_d=u_d: np.cross(leg_directions(X), u_d), P)
         np.testing.assert_allclose(NT, fd, atol=1e-7)
-    assert rng is not None

@@ -1,5 +1,4 @@
 """Small participants with known discrete-time behaviour, for testing the master."""
-import numpy as np
 
 from cosim.errors import RunError
 from cosim.master import Participant, Port
