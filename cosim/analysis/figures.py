@@ -323,17 +323,30 @@ def _map_panel(ax, amap, k, norm, geometry):
 
 
 @_styled
-def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY) -> list[Path]:
-    """Heat map(s) of the worst position error (mm), log colour scale shared by all panels.
+def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY,
+                        linear_max_m: float | None = None) -> list[Path]:
+    """Heat map(s) of the worst position error (mm), one colour scale shared by all panels.
 
-    One set: one panel. Several: small multiples on a 3 x 4 grid. Grey:
-    unreachable; pale yellow: beyond the top of the scale. Squares: the
-    motor positions A_i (filled: observed legs).
+    The scale is logarithmic (up to MAX_DECADES decades from the smallest error)
+    unless ``linear_max_m`` is given: then linear from 0 to that value, which shows
+    variations inside the workspace that a log scale flattens. One set: one
+    panel; two or three: one row; more: small multiples on a 3 x 4 grid. Grey:
+    unreachable; pale yellow: beyond the top of the scale. Squares: the motor
+    positions A_i (filled: observed legs).
     """
+    from matplotlib.colors import Normalize
     stem = Path(stem)
     n = len(amap.leg_sets)
-    norm, extend = map_norm(amap.max_error_m)
+    if linear_max_m is not None:
+        finite = amap.max_error_m[np.isfinite(amap.max_error_m)]
+        norm = Normalize(0.0, linear_max_m * 1e3)
+        extend = "max" if finite.size and finite.max() > linear_max_m else "neither"
+        scale = "linear"
+    else:
+        norm, extend = map_norm(amap.max_error_m)
+        scale = "log scale"
     title = f"Maximal position error of eq. 21 at z = {amap.z * 1e3:.0f} mm, cone {math.degrees(amap.phi_rad):g} deg"
+    label = f"max. position error (mm, {scale})"
     if n == 1:
         fig = _figure(5.4)
         ax = fig.subplots()
@@ -342,25 +355,26 @@ def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY
         ax.set_ylabel("y (mm)")
         ax.set_title(f"{title}\nobserved legs {format_legs(amap.leg_sets[0])}; squares: motors A_i (filled: observed); "
                      "grey: unreachable", fontsize=8)
-        _plain_log_ticks(fig.colorbar(img, ax=ax, extend=extend, label="maximal position error (mm, log scale)"))
+        bar = fig.colorbar(img, ax=ax, extend=extend, label=label)
     else:
-        rows, cols = math.ceil(n / 4), min(n, 4)
-        fig = _figure(1.5 * rows + 0.5)
+        rows, cols = (1, n) if n <= 3 else (math.ceil(n / 4), 4)
+        fig = _figure(3.9 if n <= 3 else 1.5 * rows + 0.5)
         axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True)).ravel()
+        small = n > 3
         for k in range(n):
             img = _map_panel(axes[k], amap, k, norm, geometry)
-            axes[k].set_title(f"legs {format_legs(amap.leg_sets[k])}", fontsize=8)
-            axes[k].tick_params(labelsize=6)
+            axes[k].set_title(f"legs {format_legs(amap.leg_sets[k])}", fontsize=8 if small else 9)
+            axes[k].tick_params(labelsize=6 if small else 7)
         for ax in axes[n:]:
             ax.set_visible(False)
         for ax in axes[::cols]:
-            ax.set_ylabel("y (mm)", fontsize=7)
+            ax.set_ylabel("y (mm)", fontsize=7 if small else 8)
         for c in range(cols):                      # the lowest panel of each column
             bottom = max(k for k in range(c, n, cols))
-            axes[bottom].set_xlabel("x (mm)", fontsize=7)
+            axes[bottom].set_xlabel("x (mm)", fontsize=7 if small else 8)
             axes[bottom].xaxis.set_tick_params(labelbottom=True)
-        bar = fig.colorbar(img, ax=list(axes[:n]), extend=extend, shrink=0.9,
-                           label="maximal position error (mm, log scale, shared)")
-        _plain_log_ticks(bar)
+        bar = fig.colorbar(img, ax=list(axes[:n]), extend=extend, shrink=0.9, label=label)
         fig.suptitle(f"{title}\nsquares: motors A_i (filled: observed legs); grey: unreachable", fontsize=9)
+    if linear_max_m is None:
+        _plain_log_ticks(bar)
     return _save(fig, stem, pdf)
