@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from cosim.errors import InputError, ScenarioError
@@ -315,4 +315,4 @@ def _integer(value, key):
     return value
 
 
-__all__ = ["Scenario", "SCENARIO_KEYS", "from_mapping", "load", "parse_overrides", "replace", "fields"]
+__all__ = ["Scenario", "SCENARIO_KEYS", "from_mapping", "load", "parse_overrides"]

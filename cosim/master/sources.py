@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.errors import InputError
-from cosim.master.participant import Participant, Port
+from cosim.master.participant import Participant
 
 
 class TableSource(Participant):
@@ -60,4 +60,4 @@ def constant_source(name: str, outputs, values, step_ns: int) -> TableSource:
     return TableSource(name, outputs, [0], np.asarray(values, dtype=float)[None, :], step_ns)
 
 
-__all__ = ["TableSource", "constant_source", "Port"]
+__all__ = ["TableSource", "constant_source"]
