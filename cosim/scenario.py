@@ -177,19 +177,25 @@ def _nest(flat: dict) -> dict:
     return out
 
 
-def load(path, overrides=()) -> Scenario:
-    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values)."""
+def read_toml(path, what: str = "scenario") -> tuple[str, dict]:
+    """(text, parsed) of a TOML file; a missing, unreadable or invalid file is a ScenarioError."""
     path = Path(path)
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise ScenarioError(f"scenario {path} does not exist") from None
+        raise ScenarioError(f"{what} {path} does not exist") from None
     except OSError as exc:
-        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror}") from None
+        raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
     try:
-        data = tomllib.loads(text)
+        return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario {path} is not valid TOML: {exc}") from None
+        raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
+
+
+def load(path, overrides=()) -> Scenario:
+    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values)."""
+    path = Path(path)
+    text, data = read_toml(path)
     flat = _flatten(data)
     flat.update(parse_overrides(overrides))
     return from_mapping(_nest(flat), name=path.stem, source=text)

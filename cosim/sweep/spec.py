@@ -48,12 +48,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from cosim.errors import ScenarioError
-from cosim.scenario import NS, SCENARIO_KEYS, Scenario
+from cosim.scenario import NS, SCENARIO_KEYS, Scenario, read_toml
 from cosim.scenario import load as load_scenario
 
 #: sweep-only keys, resolved into scenario keys per point
@@ -127,16 +126,7 @@ class Sweep:
 def load(path) -> Sweep:
     """Read and validate a sweep file (see the module docstring)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ScenarioError(f"sweep file {path} does not exist") from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot read sweep file {path}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"sweep file {path} is not valid TOML: {exc}") from None
+    text, data = read_toml(path, "sweep file")
     return from_mapping(data, base_dir=path.parent, name=str(data.get("name", path.stem)), path=path, source=text)
 
 
