@@ -3,7 +3,8 @@
 Measured side by side in one process (interleaved repetitions, so drift of a
 shared machine hits all alike), per simulated second:
 
-* bare: ``mj_step`` of the Quattro model with its servo, nothing around it;
+* bare: ``mj_step`` of the Quattro model with its servo driven at a constant
+  consistent command, nothing around it (benchmarks.bench_plant's loop);
 * cosim without recording: master + plant participant + measurement +
   reference + controller FMU (the paper's Simulation 1, legs {1,3});
 * cosim with full recording: the same, every signal to MCAP plus the scene;
@@ -23,27 +24,13 @@ import sys
 import tempfile
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from benchmarks._timing import interleaved, summary
+from benchmarks.bench_plant import _bare
 from cosim import scenario, simulation
-from cosim.plant import QuattroPlant
 
 _SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "sim1_legs13.toml"
-
-
-def _bare(timestep_s: float, sim_s: float, start):
-    plant = QuattroPlant(start, params={"timestep_s": timestep_s})
-    m, d = plant.model, plant.data
-    n = int(round(sim_s / timestep_s))
-    step = mujoco.mj_step
-
-    def fn():
-        mujoco.mj_resetData(m, d)
-        for _ in range(n):
-            step(m, d)
-    return fn
 
 
 def _cosim(s, record: bool, path: Path, stats: dict):
@@ -89,7 +76,7 @@ def run(quick: bool = False) -> dict:
         s = scenario.load(_SCENARIO, [f"duration={sim_s}", f"plant_timestep={timestep}"])
         stats: dict = {}
         times = interleaved({
-            "bare": _bare(timestep, sim_s, s.start),
+            "bare": _bare(timestep, sim_s),
             "norecord": _cosim(s, False, tmp / "n.mcap", stats),
             "full": _cosim(s, True, tmp / f"full_{tag}.mcap", stats),
         }, reps)
@@ -97,8 +84,9 @@ def run(quick: bool = False) -> dict:
         bare, bare_spread = summary(times["bare"], 1 / sim_s)
         norec, norec_spread = summary(times["norecord"], 1 / sim_s)
         full, full_spread = summary(times["full"], 1 / sim_s)
-        out[f"bare_plant_s_per_sim_s_{tag}"] = bare
-        out[f"bare_plant_s_per_sim_s_{tag}_spread"] = bare_spread
+        # the bare plant timed beside the co-simulation (bench_plant times it beside the participant)
+        out[f"cosim_bare_s_per_sim_s_{tag}"] = bare
+        out[f"cosim_bare_s_per_sim_s_{tag}_spread"] = bare_spread
         out[f"cosim_norecord_s_per_sim_s_{tag}"] = norec
         out[f"cosim_full_s_per_sim_s_{tag}"] = full
         out[f"cosim_full_s_per_sim_s_{tag}_spread"] = full_spread
@@ -111,8 +99,8 @@ def run(quick: bool = False) -> dict:
         log = _messages(tmp / f"full_{tag}.mcap")
         out[f"record_messages_per_sim_s_{tag}"] = log / sim_s
         out[f"record_messages_per_wall_s_{tag}"] = log / (full * sim_s)
-    for key in ("bare_plant_s_per_sim_s", "cosim_norecord_ratio", "cosim_full_ratio", "real_time_factor_full",
-                "record_bytes_per_sim_s"):
+    out["bare_plant_s_per_sim_s"] = out["cosim_bare_s_per_sim_s_0.5ms"]
+    for key in ("cosim_norecord_ratio", "cosim_full_ratio", "real_time_factor_full", "record_bytes_per_sim_s"):
         out[key] = out[f"{key}_0.5ms"]
     out["peak_rss_10s_mb"] = _rss_child(10.0, tmp / "rss10.mcap")
     out["peak_rss_120s_mb"] = _rss_child(30.0 if quick else 120.0, tmp / "rss120.mcap")
