@@ -182,7 +182,7 @@ def _assemble(fmi_version: int, tree: Path) -> None:
         (sources / "buildDescription.xml").write_text(description.build_description(files))
 
 
-def _tool_path() -> str:
+def tool_path() -> str:
     """PATH for the build: the cmake of the cmake package and this interpreter's bin dir first."""
     dirs = []
     with contextlib.suppress(ImportError, AttributeError):
@@ -193,7 +193,7 @@ def _tool_path() -> str:
 
 
 def _compile(fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path) -> None:
-    path = _tool_path()
+    path = tool_path()
     if shutil.which("cmake", path=path) is None:
         raise FMUError("cmake not found: install the project with pip (its dependencies include the cmake "
                        "package) or put cmake on the PATH")
@@ -215,7 +215,7 @@ def _compile(fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path
     result = subprocess.run([sys.executable, "-c", _BUILD_SCRIPT, args], capture_output=True, text=True, env=env)
     log.write_text(result.stdout + result.stderr)
     if result.returncode != 0:
-        raise FMUError(f"building {_shown(out)} failed: {_first_error(result.stdout + result.stderr)} "
+        raise FMUError(f"building {_shown(out)} failed: {first_error(result.stdout + result.stderr)} "
                        f"(full log: {_shown(log)})")
     platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     binary = tree / "binaries" / platform / (description.MODEL_IDENTIFIER + fmpy.sharedLibraryExtension)
@@ -224,7 +224,7 @@ def _compile(fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path
                        f"binaries/{platform} (full log: {_shown(log)})")
 
 
-def _first_error(text: str, limit: int = 300) -> str:
+def first_error(text: str, limit: int = 300) -> str:
     """The first compiler error line, else the first CMake error paragraph, as one line."""
     lines = text.splitlines()
     for line in lines:

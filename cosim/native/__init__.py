@@ -1,0 +1,123 @@
+"""The compiled engine: kernel.c, built on first use, loaded with ctypes.
+
+Why it exists: a co-simulation step of the Quattro is about 60 us of MuJoCo
+and, run from Python, about 70 us of Python around it (one call per port group
+per participant, docs/performance.md). The kernel runs the same exchange in C
+for systems whose participants all have a compiled form (FMUs, the MuJoCo
+plant, the measurement model, tables; see kernel.c) and returns to Python only
+where Python is needed (cosim.master.compiled).
+
+The library has no dependency but the C library: MuJoCo and the FMUs are
+reached through function pointers of the libraries already loaded. It is built
+with cmake (the ``cmake`` PyPI package) and the system's C compiler into the
+user's cache directory, keyed by the source's hash, so an edited kernel is
+rebuilt and concurrent first builds (Dask workers) do not collide.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from cosim.errors import CosimError
+
+SOURCE_DIR = Path(__file__).resolve().parent
+SOURCES = ("kernel.c", "CMakeLists.txt")
+
+
+class NativeUnavailable(CosimError):
+    """The compiled engine cannot be built or loaded here (the Python engine still works)."""
+
+
+_LIB: ctypes.CDLL | None = None
+_FAILURE: str | None = None
+
+
+def cache_dir() -> Path:
+    """Where built kernels live: $COSIM_NATIVE_CACHE, else the user cache directory."""
+    if os.environ.get("COSIM_NATIVE_CACHE"):
+        return Path(os.environ["COSIM_NATIVE_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or (
+        os.environ.get("LOCALAPPDATA") if os.name == "nt" else None) or Path.home() / ".cache"
+    return Path(base) / "quattro-cosim" / "native"
+
+
+def source_hash() -> str:
+    h = hashlib.sha256()
+    for name in SOURCES:
+        h.update((SOURCE_DIR / name).read_bytes())
+    h.update(f"{sys.platform}-{platform.machine()}".encode())
+    return h.hexdigest()[:16]
+
+
+def library_path() -> Path:
+    suffix = {"win32": ".dll", "darwin": ".dylib"}.get(sys.platform, ".so")
+    return cache_dir() / f"cosim_native-{source_hash()}{suffix}"
+
+
+def build(quiet: bool = True) -> Path:
+    """Build the kernel into the cache (if not there yet) and return the library's path.
+
+    Raises NativeUnavailable with one line (the first compiler or cmake error)
+    when cmake or the compiler is missing or fails.
+    """
+    from cosim.fmu.build import first_error, tool_path
+    target = library_path()
+    if target.is_file():
+        return target
+    path = tool_path()
+    cmake = shutil.which("cmake", path=path)
+    if cmake is None:
+        raise NativeUnavailable("cmake not found (the project's dependencies include the cmake package)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if not quiet:
+        print(f"building the compiled engine into {target.parent} ...", file=sys.stderr)
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as work:
+        env = {**os.environ, "PATH": path}
+        steps = [[cmake, "-S", str(SOURCE_DIR), "-B", work, "-DCMAKE_BUILD_TYPE=Release"],
+                 [cmake, "--build", work, "--config", "Release"]]
+        for cmd in steps:
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            if r.returncode != 0:
+                raise NativeUnavailable(f"building the compiled engine failed: {first_error(r.stdout + r.stderr)}")
+        built = [p for p in Path(work).rglob("*cosim_native*") if p.suffix in (".so", ".dylib", ".dll")]
+        if not built:
+            raise NativeUnavailable("building the compiled engine left no library")
+        # atomic: another process may be building the same kernel right now
+        os.replace(built[0], target)
+    return target
+
+
+def load(quiet: bool = True) -> ctypes.CDLL:
+    """The kernel library (built if needed); NativeUnavailable if that fails. Cached per process."""
+    global _LIB, _FAILURE
+    if _LIB is not None:
+        return _LIB
+    if _FAILURE is not None:
+        raise NativeUnavailable(_FAILURE)
+    try:
+        lib = ctypes.CDLL(str(build(quiet=quiet)))
+        from cosim.native import structs
+        structs.declare(lib)
+    except NativeUnavailable as exc:
+        _FAILURE = str(exc)
+        raise
+    except OSError as exc:
+        _FAILURE = f"cannot load the compiled engine: {exc}"
+        raise NativeUnavailable(_FAILURE) from None
+    _LIB = lib
+    return lib
+
+
+def available() -> bool:
+    try:
+        load()
+    except NativeUnavailable:
+        return False
+    return True

@@ -1,0 +1,88 @@
+"""ctypes mirrors of kernel.c's structures (checked against the C sizes at load)."""
+from __future__ import annotations
+
+import ctypes as c
+
+K_FMI2, K_FMI3, K_MUJOCO, K_DIRECTIONS, K_TABLE = 1, 2, 3, 4, 5
+OP_GET, OP_GATHER, OP_SET, OP_STEP = 1, 2, 3, 4
+E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_WARNING, E_BAD_KIND, E_LOG_FULL, E_GET_INT = range(9)
+#: what each error code means, for messages
+ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep", E_TERMINATE: "terminate request",
+          E_WARNING: "a MuJoCo warning", E_BAD_KIND: "an unknown participant kind", E_LOG_FULL: "a full sample log",
+          E_GET_INT: "getting integer outputs"}
+
+_d = c.POINTER(c.c_double)
+_i64 = c.POINTER(c.c_int64)
+
+
+class Fmu(c.Structure):
+    _fields_ = [("fmi3", c.c_int32), ("pad", c.c_int32), ("instance", c.c_void_p),
+                ("set_fn", c.c_void_p), ("get_fn", c.c_void_p), ("step_fn", c.c_void_p),
+                ("vr_in", c.c_void_p), ("n_in", c.c_int64), ("vr_out", c.c_void_p), ("n_out", c.c_int64),
+                ("out", _d), ("get_int_fn", c.c_void_p), ("vr_out_int", c.c_void_p), ("n_out_int", c.c_int64),
+                ("out_int", c.c_void_p), ("flags", c.c_bool * 4), ("last_time", c.c_double), ("t_ns", c.c_int64)]
+
+
+class Mujoco(c.Structure):
+    _fields_ = [("m", c.c_void_p), ("d", c.c_void_p), ("step1", c.c_void_p), ("step2", c.c_void_p),
+                ("sensordata", _d), ("nsens", c.c_int64), ("ctrl", _d), ("nctrl", c.c_int64),
+                ("in_map", _d), ("n_in", c.c_int64), ("map_start", _i64), ("map_col", _i64),
+                ("map_val", _d), ("n_rows", c.c_int64),
+                ("n_out", c.c_int64), ("i_quat", c.c_int64), ("i_angle", c.c_int64), ("i_gap", c.c_int64),
+                ("n_gaps", c.c_int64), ("work", _d), ("warnings", c.c_void_p), ("n_warnings", c.c_int64),
+                ("warning_stride", c.c_int64), ("substeps", c.c_int64), ("physics_step_ns", c.c_int64),
+                ("fresh", c.c_int32), ("out_valid", c.c_int32), ("keep", c.c_int32), ("pad", c.c_int32),
+                ("last_out", _d), ("log_out", _d), ("log_t", _i64), ("log_done", c.c_void_p),
+                ("log_n", c.c_int64), ("log_cap", c.c_int64), ("t_ns", c.c_int64)]
+
+
+class Directions(c.Structure):
+    _fields_ = [("n", c.c_int64), ("kind", c.c_int32), ("pad", c.c_int32), ("rot", _d), ("white", _d),
+                ("k", c.c_int64), ("base", c.c_int64), ("cap", c.c_int64), ("out", _d)]
+
+
+class Table(c.Structure):
+    _fields_ = [("times", _i64), ("values", _d), ("n_rows", c.c_int64), ("n_out", c.c_int64),
+                ("row", c.c_int64), ("t_ns", c.c_int64)]
+
+
+class Part(c.Structure):
+    _fields_ = [("kind", c.c_int32), ("pad", c.c_int32), ("state", c.c_void_p), ("inp", _d)]
+
+
+class Op(c.Structure):
+    _fields_ = [("code", c.c_int32), ("part", c.c_int32), ("a", c.c_int64), ("b", c.c_int64)]
+
+
+class Engine(c.Structure):
+    _fields_ = [("parts", c.POINTER(Part)), ("n_parts", c.c_int64), ("ops", c.POINTER(Op)),
+                ("sections", _i64), ("hyperperiod", c.c_int64), ("master_step_ns", c.c_int64),
+                ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64),
+                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64)]
+
+
+def declare(lib) -> None:
+    """Prototypes of the exported functions, and a check that the mirrors match the C layout."""
+    from cosim.native import NativeUnavailable
+    lib.cosim_sizeof.argtypes = [c.c_int32]
+    lib.cosim_sizeof.restype = c.c_int64
+    for which, struct in ((-1, Engine), (-2, Part), (-3, Op), (K_FMI2, Fmu), (K_MUJOCO, Mujoco),
+                          (K_DIRECTIONS, Directions), (K_TABLE, Table)):
+        if lib.cosim_sizeof(which) != c.sizeof(struct):
+            raise NativeUnavailable(f"the compiled engine's {struct.__name__} is {lib.cosim_sizeof(which)} bytes, "
+                             f"its Python mirror {c.sizeof(struct)}: kernel.c and structs.py disagree")
+    lib.cosim_exchange.argtypes = [c.POINTER(Engine), c.c_int64]
+    lib.cosim_exchange.restype = c.c_int
+    lib.cosim_run.argtypes = [c.POINTER(Engine), c.c_int64, c.c_int64, c.c_void_p]
+    lib.cosim_run.restype = c.c_int64
+
+
+def dptr(array) -> "c._Pointer":
+    """A double* to a C-contiguous float64 numpy array (the caller keeps the array alive)."""
+    assert array.dtype.kind == "f" and array.itemsize == 8 and array.flags.c_contiguous
+    return array.ctypes.data_as(_d)
+
+
+def i64ptr(array) -> "c._Pointer":
+    assert array.dtype.kind == "i" and array.itemsize == 8 and array.flags.c_contiguous
+    return array.ctypes.data_as(_i64)
