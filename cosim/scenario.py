@@ -26,6 +26,7 @@ fmi_version            2 or 3: which build of the project's controller FMU      
 controller_fmu         path of another controller FMU with the same variables   project's
 scene_rate             rate of the 3D scene in the log (Hz)                      30
 output                 log path (relative to the working directory)              logs/NAME.mcap
+engine                 "auto", "compiled" or "python" (cosim.master.compiled)    "auto"
 plant.<name>           a plant parameter (cosim.plant.PlantParams)               —
 fault.target/input/    inject a bad value into an input from a time:             —
   time/value/mode        e.g. target = "controller", input = "u[1,1]"
@@ -73,6 +74,7 @@ class Scenario:
     controller_fmu: str | None = None
     scene_rate: float = 30.0
     output: str | None = None
+    engine: str = "auto"
     plant: dict = field(default_factory=dict)
     fault: dict = field(default_factory=dict)
     source: str = ""            # the TOML text the scenario came from (for the log)
@@ -141,7 +143,7 @@ _KEYS = {
     "trajectory": "trajectory", "trajectory_time": "trajectory_time", "noise.kind": "noise_kind",
     "noise.angle_deg": "noise_angle_deg", "noise.seed": "noise_seed", "tolerance": "tolerance",
     "sigma_threshold": "sigma_threshold", "fmi_version": "fmi_version", "controller_fmu": "controller_fmu",
-    "scene_rate": "scene_rate", "output": "output",
+    "scene_rate": "scene_rate", "output": "output", "engine": "engine",
 }
 _FAULT_KEYS = ("target", "input", "time", "value", "mode")
 SCENARIO_KEYS = tuple(_KEYS) + tuple(f"fault.{k}" for k in _FAULT_KEYS) + ("plant.<parameter>",)
@@ -218,6 +220,7 @@ def parse_overrides(overrides) -> dict:
 def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Scenario:
     """Validate a nested mapping of scenario keys."""
     from cosim.kinematics import inverse_kinematics, parse_legs
+    from cosim.master.execution import ENGINES
     from cosim.master.measurement import NOISE_KINDS
 
     flat = _flatten(data)
@@ -263,6 +266,8 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
             raise ScenarioError(f"{key} must be a path string, got {v[attr]!r}")
     if v.get("trajectory", "step") not in ("step", "line"):
         raise ScenarioError(f"trajectory must be 'step' or 'line', got {v['trajectory']!r}")
+    if v.get("engine", "auto") not in ENGINES:
+        raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {v['engine']!r}")
     if v.get("noise_kind", "none") not in NOISE_KINDS:
         raise ScenarioError(f"noise.kind must be one of {', '.join(NOISE_KINDS)}, got {v['noise_kind']!r}")
     s = Scenario(name=name, plant=plant, fault=fault, source=source, **v)

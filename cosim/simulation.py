@@ -57,6 +57,8 @@ class RunSummary:
     real_time_factor: float
     sim_time_s: float
     wall_s: float
+    engine: str = "python"     # which loop ran (cosim.master.compiled)
+    engine_note: str = ""      # why not the compiled one, when it did not run
 
     def as_json(self) -> dict:
         return asdict(self)
@@ -163,7 +165,7 @@ def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: 
     """
     system, built, manipulators, plant, log_path = build(s, record=record, output=output, quiet=quiet)
     observers = built[:1] + list(observers) + built[1:]      # monitor, the caller's, recorder
-    execution = Execution(system, observers, manipulators, progress=progress)
+    execution = Execution(system, observers, manipulators, progress=progress, engine=s.engine)
     result = execution.run(s.duration_ns)
     P = np.array([system.outputs[system.signal("plant", f"P.{a}")] for a in "xyz"])
     error = float(np.linalg.norm(P - np.array(s.goal)))
@@ -172,4 +174,4 @@ def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: 
                       final_error_m=error, converged=converged, stop_reason=result.stop_reason,
                       faulted=result.faulted, log=str(log_path) if log_path else None,
                       real_time_factor=result.real_time_factor, sim_time_s=result.t_end_ns * 1e-9,
-                      wall_s=result.wall_s)
+                      wall_s=result.wall_s, engine=execution.engine, engine_note=execution.engine_note)

@@ -16,13 +16,15 @@ def register(subparsers) -> None:
                    help="override a scenario key (TOML value), e.g. --set legs=[1,2] --set noise.seed=3")
     p.add_argument("-o", "--output", help="log path (default: the scenario's output key)")
     p.add_argument("--no-record", action="store_true", help="run without writing a log")
+    p.add_argument("--engine", choices=("auto", "compiled", "python"),
+                   help="which loop runs the exchange (default: the scenario's engine key, auto)")
     add_json(p)
     p.set_defaults(handler=_run)
 
 
 def _run(args) -> int:
     from cosim import scenario, simulation
-    s = scenario.load(args.scenario, args.set)
+    s = scenario.load(args.scenario, args.set + ([f"engine='{args.engine}'"] if args.engine else []))
     bar = _progress_bar(s.duration, enabled=sys.stderr.isatty() and not args.json)
     try:
         summary = simulation.run(s, record=not args.no_record, output=args.output,
@@ -40,7 +42,8 @@ def _run(args) -> int:
               f"({'converged' if summary.converged else 'not converged'})")
         print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
         print(f"log             {summary.log or '(not recorded)'}")
-        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall)")
+        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
+              f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
     if summary.stop_reason == "interrupted":
         return 130
     return summary.exit_status

@@ -28,7 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.errors import InputError, RunError
+from cosim.master.compiled import MAX_SEGMENT
 from cosim.master.system import System
+
+#: engine choices: "auto" runs the compiled engine when the system allows it, else Python
+ENGINES = ("auto", "compiled", "python")
 
 
 class StopRun(Exception):
@@ -81,6 +85,9 @@ class RunResult:
     stop_reason: str          # "completed", "interrupted", "diverged: ...", "fault: ..."
     faulted: bool             # stopped on a fault or divergence (exit status 1)
     wall_s: float
+    engine: str = "python"    # which loop ran: "python" or "compiled" (cosim.master.compiled)
+    start_s: float = 0.0      # of wall_s: initialising participants and observers, choosing the engine
+    stop_s: float = 0.0       # of wall_s: stopping observers (closing the log), terminating participants
 
     @property
     def real_time_factor(self) -> float:
@@ -98,10 +105,20 @@ class Execution:
     manipulators : iterable of Manipulator
     progress : callable(t_ns), optional
         Called about every ``progress_every_ns`` of simulated time.
+    engine : "auto", "compiled" or "python"
+        Which loop runs the exchange (see cosim.master.compiled). "auto" takes
+        the compiled one when every participant and observer allows it and the
+        kernel builds; "compiled" makes its absence an InputError. After a
+        run, ``engine`` says which ran and ``engine_note`` why not compiled.
     """
 
     def __init__(self, system: System, observers=(), manipulators=(), progress=None,
-                 progress_every_ns: int = 50_000_000):
+                 progress_every_ns: int = 50_000_000, engine: str = "auto"):
+        if engine not in ENGINES:
+            raise InputError(f"engine {engine!r} is not one of {', '.join(ENGINES)}")
+        self.engine_request = engine
+        self.engine, self.engine_note = "python", ""
+        self._interrupted_at = None
         self.system = system
         self.observers = list(observers)
         self.manipulators = list(manipulators)
@@ -125,62 +142,193 @@ class Execution:
         sysm = self.system
         dt = sysm.master_step_ns
         n_steps = int(duration_ns) // dt
-        plans = self._plans()
         observers = self.observers
         previous_handler = self._install_sigint() if handle_sigint else None
         wall0 = time.perf_counter()
-        k, t = 0, 0
+        self._k, self._t = 0, 0
+        self._interrupted_at = None
         reason, faulted = "completed", False
+        loop = None
         try:
             for p in sysm.participants:
                 p.initialize(0)
             for obs in observers:
                 obs.start(sysm, 0)
-            sampled = [(obs, max(1, int(obs.sample_every_ns or dt) // dt)) for obs in observers]
+            loop = self._choose_engine()
+            self._event(0, "info", f"engine: {self.engine}" + (f" ({self.engine_note})" if self.engine_note else ""))
+            wall_started = time.perf_counter()
             try:
-                H = sysm.hyperperiod
-                every = self.progress_every
-                progress = self.progress
-                while k < n_steps:
-                    if self._interrupted:
-                        reason = "interrupted"
-                        break
-                    plan = plans[k % H]
-                    _exchange(plan, t, take_inputs=True)
-                    for obs, stride in sampled:
-                        if k % stride == 0:
-                            obs.sample(t, k % H)
-                    for do_step, step_ns in plan[3]:
-                        do_step(t, step_ns)
-                    k += 1
-                    t += dt
-                    if progress is not None and k % every == 0:
-                        progress(t)
-                # the final exchange, so the state at the end is observed too (by every observer)
-                _exchange(plans[k % H], t, take_inputs=False)
-                for obs in observers:
-                    obs.sample(t, k % H)
+                if loop is None:
+                    self._loop_python(n_steps)
+                else:
+                    self._loop_compiled(loop, n_steps)
             except StopRun as stop:
                 reason, faulted = stop.reason, True
-                self._event(t, "error", stop.reason)
+                self._event(self._t, "error", stop.reason)
             except RunError as exc:
                 reason, faulted = f"fault: {exc}", True
-                self._event(t, "error", str(exc))
-            if reason == "interrupted":
-                self._event(t, "warning", "interrupted by the user (SIGINT); stopped at a step boundary")
+                self._event(self._t, "error", str(exc))
+            if self._interrupted_at is not None and not faulted:
+                reason = "interrupted"
+                self._event(self._t, "warning", "interrupted by the user (SIGINT); stopped at a step boundary")
         except BaseException as exc:
             # a bug or an interrupt outside our handler: close files, then re-raise
-            self._event(t, "error", f"{type(exc).__name__}: {exc}")
-            self._finish(t, f"error: {type(exc).__name__}")
+            self._event(self._t, "error", f"{type(exc).__name__}: {exc}")
+            if loop is not None:
+                loop.finish()
+            self._finish(self._t, f"error: {type(exc).__name__}")
             raise
         finally:
             if previous_handler is not None:
                 signal.signal(signal.SIGINT, previous_handler)
+        if loop is not None:
+            loop.finish()
+        t = self._t
+        wall_stepped = time.perf_counter()
         self._finish(t, reason)
-        if progress is not None:
-            progress(t)
-        return RunResult(t_end_ns=t, steps=k, completed=reason == "completed", stop_reason=reason,
-                         faulted=faulted, wall_s=time.perf_counter() - wall0)
+        if self.progress is not None:
+            self.progress(t)
+        wall_end = time.perf_counter()
+        return RunResult(t_end_ns=t, steps=self._k, completed=reason == "completed", stop_reason=reason,
+                         faulted=faulted, wall_s=wall_end - wall0, engine=self.engine,
+                         start_s=wall_started - wall0, stop_s=wall_end - wall_stepped)
+
+    def _loop_python(self, n_steps: int) -> None:
+        """The loop in Python: one exchange, the observers and the steps per master step."""
+        sysm = self.system
+        dt = sysm.master_step_ns
+        plans = self._plans()
+        sampled = [(obs, max(1, int(obs.sample_every_ns or dt) // dt)) for obs in self.observers]
+        H = sysm.hyperperiod
+        every = self.progress_every
+        progress = self.progress
+        k, t = 0, 0
+        while k < n_steps:
+            if self._interrupted:
+                self._interrupted_at = k
+                break
+            plan = plans[k % H]
+            _exchange(plan, t, take_inputs=True)
+            for obs, stride in sampled:
+                if k % stride == 0:
+                    obs.sample(t, k % H)
+            for do_step, step_ns in plan[3]:
+                do_step(t, step_ns)
+            k += 1
+            t += dt
+            self._k, self._t = k, t
+            if progress is not None and k % every == 0:
+                progress(t)
+        # the final exchange, so the state at the end is observed too (by every observer)
+        _exchange(plans[k % H], t, take_inputs=False)
+        for obs in self.observers:
+            obs.sample(t, k % H)
+
+    def _loop_compiled(self, loop, n_steps: int) -> None:
+        """The loop on the compiled engine (cosim.master.compiled): segments of C between Python's turns."""
+        sysm = self.system
+        dt = sysm.master_step_ns
+        H = sysm.hyperperiod
+        outputs = sysm.outputs
+        blocks = [obs for obs in self.observers if callable(getattr(obs, "sample_block", None))]
+        # observers called live: each with its stride, in master steps
+        live = []
+        for obs in self.observers:
+            every = getattr(obs, "live_every_ns", None) if obs in blocks else obs.sample_every_ns
+            live.append((obs, max(1, int(every) // dt) if every else 0, obs in blocks))
+        strides = [s for _, s, _ in live if s] + ([self.progress_every] if self.progress is not None else [])
+        wakeups = [f.wakeup for f in loop.forms if f.wakeup is not None]
+        prepares = [f.prepare for f in loop.forms if f.prepare is not None]
+
+        def deliver(k_first, rows):
+            """Rows of the exchanges k_first, k_first + 1, ... to every block observer."""
+            if len(rows):
+                ks = np.arange(k_first, k_first + len(rows))
+                for obs in blocks:
+                    obs.sample_block(ks * dt, ks % H, rows)
+
+        def instant(k, row, seen):
+            """The exchange at k to every observer in their order, as the Python loop shows it."""
+            t, phase = k * dt, k % H
+            for obs, stride, is_block in live:
+                if is_block:
+                    obs.sample_block(np.array([t]), np.array([phase]), row[None, :])
+                if stride and k % stride == 0:
+                    (obs.sample_live if is_block else obs.sample)(t, phase)
+                    seen.add(id(obs))
+
+        def python_turn(k):
+            """Python's work before pass 3 at k; an error here is an error of that pass."""
+            for prep in prepares:
+                prep(k * dt)
+
+        k = 0
+        seen: set = set()
+        loop.exchange(0)
+        if n_steps:
+            python_turn(0)
+        instant(0, outputs.copy(), seen)
+        while k < n_steps:
+            if self._interrupted:
+                self._interrupted_at = k
+                break
+            end = min(n_steps, k + MAX_SEGMENT)
+            for s in strides:
+                end = min(end, (k // s + 1) * s)
+            for w in wakeups:
+                at = w(k * dt)
+                if at is not None:
+                    end = min(end, max(k + 1, -(-at // dt)))
+            n = end - k
+            done = loop.run(k, n)
+            seen = set()
+            if done:
+                self._k, self._t = k + done, (k + done) * dt
+                deliver(k + 1, loop.rows[:done - 1])
+                if done == n and end < n_steps and not self._interrupted:
+                    python_turn(end)
+                instant(k + done, loop.rows[done - 1], seen)
+            if done < n:
+                # the failing call was pass 3 or a step at k + done, or the next exchange at k + done + 1
+                self._t = int(loop.engine.err_k) * dt
+                raise loop.failure()
+            k = end
+            if self.progress is not None and k % self.progress_every == 0:
+                self.progress(k * dt)
+        # the state at the end is exchanged; observers that were not called live at it see it now
+        for obs, stride, is_block in live:
+            if not is_block and id(obs) not in seen:
+                obs.sample(k * dt, k % H)
+
+    def _choose_engine(self):
+        """The CompiledLoop to run, or None for the Python loop; sets ``engine`` and ``engine_note``."""
+        self.engine, self.engine_note = "python", ""
+        if self.engine_request == "python":
+            self.engine_note = "asked for"
+            return None
+        from cosim.master.compiled import CompiledLoop, unsupported
+        from cosim.native import NativeUnavailable, load
+        why = unsupported(self.system, self.observers, self.manipulators)
+        forms = []
+        if why is None:
+            try:
+                lib = load()
+            except NativeUnavailable as exc:
+                why = str(exc)
+        if why is None:
+            for p in self.system.participants:
+                form = p.compiled()
+                if form is None:
+                    why = f"participant {p.name} has no compiled form in this configuration"
+                    break
+                forms.append(form)
+        if why is not None:
+            if self.engine_request == "compiled":
+                raise InputError(f"the compiled engine cannot run this system: {why}; use engine 'auto' or 'python'")
+            self.engine_note = why
+            return None
+        self.engine = "compiled"
+        return CompiledLoop(lib, self.system, forms)
 
     # -- helpers ------------------------------------------------------------------------
     def _plans(self):

@@ -308,6 +308,43 @@ class FMUParticipant(Participant):
             raise self._status_error("doStep", t_ns)
         self._t_ns = t_ns + dt_ns
 
+    def compiled(self):
+        """The FMU for the compiled engine (cosim.master.compiled): its own C functions, reals only.
+
+        None when the FMU has integer or boolean ports (the Python engine runs).
+        """
+        from cosim.master.compiled import CompiledForm
+        from cosim.native import structs as S
+        g = self._groups
+        if g["input", "int"] or g["input", "bool"] or g["output", "bool"]:
+            return None
+        fmi2 = self.fmi_version == "2.0"
+        lib = self._fmu.dll
+        names = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if fmi2 else ("fmi3SetFloat64", "fmi3GetFloat64",
+                                                                            "fmi3DoStep")
+        set_fn, get_fn, step_fn = (ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names)
+        vr_in, vr_out = self._vr["input", "real"], self._vr["output", "real"]
+        st = S.Fmu(fmi3=0 if fmi2 else 1, instance=self._component, set_fn=set_fn, get_fn=get_fn, step_fn=step_fn,
+                   vr_in=ctypes.addressof(vr_in), n_in=len(vr_in), vr_out=ctypes.addressof(vr_out),
+                   n_out=len(vr_out), out=S.dptr(self._out["real"]), t_ns=self._t_ns)
+        if g["output", "int"]:
+            vr_int = self._vr["output", "int"]
+            get_int = getattr(lib, "fmi2GetInteger" if fmi2 else "fmi3GetInt32")
+            st.get_int_fn = ctypes.cast(get_int, ctypes.c_void_p).value
+            st.vr_out_int, st.n_out_int = ctypes.addressof(vr_int), len(vr_int)
+            st.out_int = self._out["int"].ctypes.data
+
+        def error(code, t_ns):
+            if code == S.E_TERMINATE:
+                return FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
+            call = {S.E_SET: names[0], S.E_GET: names[1], S.E_STEP: "doStep",
+                    S.E_GET_INT: "fmi2GetInteger" if fmi2 else "fmi3GetInt32"}.get(code, S.ERRORS.get(code, "?"))
+            return self._status_error(call, t_ns)
+
+        def finish():
+            self._t_ns = int(st.t_ns)
+        return CompiledForm(S.K_FMI3 if not fmi2 else S.K_FMI2, st, error=error, finish=finish)
+
     def _status_error(self, function: str, t_ns: int) -> FMUError:
         return self._error(function, t_ns, "returned an error status")
 

@@ -81,13 +81,17 @@ class DirectionMeasurement(Participant):
     def _cap_cos(self, size) -> np.ndarray:
         return 1.0 - self._rng.random(size) * (1.0 - np.cos(self.angle_rad))
 
+    def _new_block(self) -> np.ndarray:
+        """(_BLOCK, n, 3): cos, sin*cos(az), sin*sin(az) of the errors of the next _BLOCK samples."""
+        c = self._cap_cos((_BLOCK, self.n))
+        s = np.sqrt(1.0 - c * c)
+        az = self._rng.random((_BLOCK, self.n)) * 2 * np.pi
+        return np.stack([c, s * np.cos(az), s * np.sin(az)], axis=-1)
+
     def _next_white(self) -> np.ndarray:
-        """(n, 3): cos, sin*cos(az), sin*sin(az) of the next sample's errors."""
+        """(n, 3): the next sample's errors."""
         if self._block is None or self._k % _BLOCK == 0:
-            c = self._cap_cos((_BLOCK, self.n))
-            s = np.sqrt(1.0 - c * c)
-            az = self._rng.random((_BLOCK, self.n)) * 2 * np.pi
-            self._block = np.stack([c, s * np.cos(az), s * np.sin(az)], axis=-1)
+            self._block = self._new_block()
         row = self._block[self._k % _BLOCK]
         self._k += 1
         return row
@@ -125,6 +129,45 @@ class DirectionMeasurement(Participant):
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
         pass
+
+    def compiled(self):
+        """The model for the compiled engine (cosim.master.compiled); same arithmetic, same draws.
+
+        White errors are drawn by the same generator in the same blocks, two
+        blocks ahead in a window the kernel reads; ``prepare`` slides it before
+        each segment (segments are far shorter than a block). A run on the
+        compiled engine leaves the generator one block ahead: ``initialize``
+        starts the next run afresh anyway.
+        """
+        from cosim.master.compiled import CompiledForm
+        from cosim.native import structs as S
+        kind = {"none": 0, "constant": 1, "white": 2}[self.kind]      # kernel.c's codes
+        st = S.Directions(n=self.n, kind=kind, out=S.dptr(self._out), k=self._k, base=0, cap=0)
+        keep = []
+        prepare = None
+        if self.kind == "constant":
+            rot = np.ascontiguousarray(self._rotations)
+            st.rot = S.dptr(rot)
+            keep.append(rot)
+        elif self.kind == "white":
+            if self._k % _BLOCK:      # mid-block (only if sampled before): start from a fresh Python state
+                return None
+            window = np.concatenate([self._new_block(), self._new_block()])
+            st.white, st.base, st.cap = S.dptr(window), self._k, 2 * _BLOCK
+            keep.append(window)
+
+            def prepare(t_ns):
+                if st.k - st.base >= _BLOCK:
+                    window[:_BLOCK] = window[_BLOCK:]
+                    window[_BLOCK:] = self._new_block()
+                    st.base += _BLOCK
+
+        def finish():
+            self._k = int(st.k)
+            if kind == 2 and st.k % _BLOCK:
+                start = (st.k // _BLOCK) * _BLOCK - st.base
+                self._block = keep[0][start:start + _BLOCK].copy()
+        return CompiledForm(S.K_DIRECTIONS, st, prepare=prepare, finish=finish, keep=tuple(keep))
 
     def describe(self) -> dict:
         return {"noise.kind": self.kind, "noise.angle_rad": repr(self.angle_rad), "noise.seed": str(self.seed)}

@@ -27,7 +27,7 @@ class TableSource(Participant):
         self.name = name
         self.outputs = tuple(outputs)
         self.times_ns = np.asarray(times_ns, dtype=np.int64)
-        self.values = np.asarray(values, dtype=float)
+        self.values = np.ascontiguousarray(values, dtype=float)
         if self.values.shape != (len(self.times_ns), len(self.outputs)):
             raise InputError(f"{name}: values must be ({len(self.times_ns)}, {len(self.outputs)}), "
                              f"got {self.values.shape}")
@@ -53,6 +53,17 @@ class TableSource(Participant):
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
         self._t = t_ns + dt_ns
+
+    def compiled(self):
+        """The table for the compiled engine (cosim.master.compiled)."""
+        from cosim.master.compiled import CompiledForm
+        from cosim.native import structs as S
+        st = S.Table(times=S.i64ptr(self.times_ns), values=S.dptr(self.values), n_rows=len(self.times_ns),
+                     n_out=len(self.outputs), row=self._row, t_ns=self._t)
+
+        def finish():
+            self._row, self._t = int(st.row), int(st.t_ns)
+        return CompiledForm(S.K_TABLE, st, finish=finish)
 
 
 def constant_source(name: str, outputs, values, step_ns: int) -> TableSource:

@@ -188,6 +188,7 @@ class QuattroPlant(Participant):
         self._log_out = np.empty((1024, len(OUTPUTS)))
         self._log_done = np.zeros(1024, dtype=bool)
         self._log_n = 0
+        self._native = None                                # the kernel's state while it runs the plant
         self._warnings = d.warning.number                  # a live view of the counters
         self._no_warnings = np.zeros_like(self._warnings).tobytes()
 
@@ -205,7 +206,8 @@ class QuattroPlant(Participant):
 
     def _resync(self) -> None:
         a = self._act
-        act, Pi = self._ref.resync([a[adr] for adr in self._act_adr])
+        now = a.tolist()       # Python floats: numpy scalars would make the scalar code 3x slower
+        act, Pi = self._ref.resync([now[adr] for adr in self._act_adr])
         for adr, value in zip(self._act_adr, act):
             a[adr] = value
         self._Pi8[:] = Pi + Pi
@@ -276,6 +278,81 @@ class QuattroPlant(Participant):
         if self._warnings.tobytes() != self._no_warnings:
             self._check_warnings(f"in the step from t = {t_ns * 1e-9:.6f} s")
 
+    def compiled(self):
+        """The plant for the compiled engine (cosim.master.compiled).
+
+        The kernel calls mj_step2/mj_step1 of the MuJoCo library this process
+        loaded, on the same mjModel/mjData, and does what :meth:`get_outputs`,
+        :meth:`set_inputs` and :meth:`do_step` do with the same maps (the
+        output map of the sensors, the command projection). Python keeps the
+        reference re-sync (``prepare``, every ``drive_resync_s``) and the growth
+        of the sample log. None when libmujoco cannot be found.
+        """
+        from cosim.master.compiled import MAX_SEGMENT, CompiledForm
+        from cosim.native import structs as S
+        functions = _mujoco_functions()
+        if functions is None:
+            return None
+        m, d = self.model, self.data
+        warnings = self._warnings
+        # the output map's nonzeros by rows (most of the 57 x nsensordata entries are zero)
+        rows, cols = np.nonzero(self._output_map)
+        start = np.searchsorted(rows, np.arange(len(self._output_map) + 1)).astype(np.int64)
+        cols = cols.astype(np.int64)
+        vals = np.ascontiguousarray(self._output_map[rows, cols])
+        st = S.Mujoco(m=m._address, d=d._address, step1=functions[0], step2=functions[1],
+                      sensordata=S.dptr(self._sensordata), nsens=m.nsensordata, ctrl=S.dptr(self._ctrl_view),
+                      nctrl=m.nu, in_map=S.dptr(self._Pi8), n_in=len(INPUTS), map_start=S.i64ptr(start),
+                      map_col=S.i64ptr(cols), map_val=S.dptr(vals),
+                      n_rows=len(self._buf), n_out=len(OUTPUTS), i_quat=_I_QUAT, i_angle=_I_TILT, i_gap=_I_RESIDUAL,
+                      n_gaps=8, work=S.dptr(self._buf), warnings=warnings.__array_interface__["data"][0],
+                      n_warnings=len(warnings), warning_stride=warnings.strides[0] // warnings.itemsize,
+                      substeps=self.substeps, physics_step_ns=self.physics_step_ns, fresh=int(self._fresh),
+                      out_valid=int(self._out_valid), keep=int(self._keep), last_out=S.dptr(self._last_out))
+        assert m.nu == self._Pi8.shape[0] and warnings.dtype == np.int32
+
+        def bind_log():
+            st.log_out, st.log_t = S.dptr(self._log_out), S.i64ptr(self._log_t)
+            st.log_done = self._log_done.ctypes.data
+            st.log_cap = len(self._log_t)
+        bind_log()
+        st.log_n = self._log_n
+        st.t_ns = self._t_ns
+        self._native = st
+
+        def prepare(t_ns):
+            self._t_ns = int(st.t_ns)
+            if self._t_ns >= self._next_resync_ns:
+                self._resync()
+            if st.keep:    # room for the longest segment's physics steps
+                need = int(st.log_n) + MAX_SEGMENT * self.substeps + 1
+                if need > st.log_cap:
+                    self._log_n = int(st.log_n)
+                    while len(self._log_t) < need:
+                        self._grow_log()
+                    bind_log()
+
+        def wakeup(t_ns):
+            # the first communication point at or after the next re-sync (prepare does one due now)
+            at = self._next_resync_ns if self._next_resync_ns > t_ns else t_ns + self._resync_ns
+            return -(-at // self.step_ns) * self.step_ns
+
+        def error(code, t_ns):
+            if code == S.E_WARNING:
+                try:
+                    self._check_warnings(f"in the step from t = {t_ns * 1e-9:.6f} s")
+                except PlantError as exc:
+                    return exc
+            return PlantError(f"{self.name}: the compiled engine reported {S.ERRORS.get(code, code)} "
+                              f"at t = {t_ns * 1e-9:.6f} s")
+
+        def finish():
+            self._fresh, self._out_valid = bool(st.fresh), bool(st.out_valid)
+            self._t_ns, self._log_n = int(st.t_ns), int(st.log_n)
+            self._native = None
+        return CompiledForm(S.K_MUJOCO, st, prepare=prepare, wakeup=wakeup, error=error, finish=finish,
+                            keep=(start, cols, vals))
+
     def keep_samples(self, on: bool = True) -> None:
         """Keep the sensors of every physics step for :meth:`drain_samples` (the recorder asks).
 
@@ -313,8 +390,11 @@ class QuattroPlant(Participant):
         exchange instants are the very values the exchange saw), so a log holds
         exactly what the plant output, whatever the recorder's batch size.
         """
-        n = self._log_n
+        native = self._native
+        n = self._log_n if native is None else int(native.log_n)
         self._log_n = 0
+        if native is not None:
+            native.log_n = 0
         out, done, sens = self._log_out, self._log_done, self._log_sens
         for k in range(n):
             if not done[k]:
@@ -405,6 +485,31 @@ class QuattroPlant(Participant):
         out.update({f"geometry.{k}": str(v) for k, v in self.geometry.as_dict().items()})
         return out
 
+
+def _mujoco_functions():
+    """Addresses of mj_step1 and mj_step2 in the MuJoCo library this process loaded, or None."""
+    global _MJ_FUNCTIONS
+    if _MJ_FUNCTIONS is None:
+        import ctypes
+        from pathlib import Path
+        found = ()
+        here = Path(mujoco.__file__).parent
+        for lib in sorted(here.glob("*mujoco*")):
+            if lib.suffix in (".so", ".dylib", ".dll") or ".so." in lib.name:
+                if lib.name.startswith("_"):
+                    continue
+                try:
+                    handle = ctypes.CDLL(str(lib))
+                    found = tuple(ctypes.cast(getattr(handle, f), ctypes.c_void_p).value
+                                  for f in ("mj_step1", "mj_step2"))
+                    break
+                except (OSError, AttributeError):
+                    continue
+        _MJ_FUNCTIONS = found
+    return _MJ_FUNCTIONS or None
+
+
+_MJ_FUNCTIONS = None
 
 _WARNINGS = {int(mujoco.mjtWarning.mjWARN_INERTIA): "an inertia matrix that is not positive definite",
              int(mujoco.mjtWarning.mjWARN_CONTACTFULL): "a full contact buffer",

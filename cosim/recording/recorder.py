@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import InputError
+from cosim.master.compiled import MAX_SEGMENT
 from cosim.master.execution import Observer
 from cosim.recording import schemas
 from cosim.recording.sink import open_sink
@@ -105,7 +106,7 @@ class Recorder(Observer):
         batch_stride = max(1, self.batch_ns // dt)
         recorded = [p for p in system.participants if self.only is None or p.name in self.only]
         # one buffer per channel; per phase the (buffer, output view) pairs to copy
-        self._buffers, self._drained = [], []
+        self._buffers, self._drained, self._channels = [], [], []
         self._by_phase = [[] for _ in system.schedule]
         for p in recorded:
             index = sink.channel(f"/{p.name}", schemas.schema_name(p.name), schemas.ENCODING_SCHEMA,
@@ -117,9 +118,11 @@ class Recorder(Observer):
                 self._drained.append((p, index, packed))
                 continue
             slot = system.slots[p.name]
-            capacity = batch_stride // slot.stride + 2
+            # a batch is written at the first block end past its time (cosim.master.compiled)
+            capacity = batch_stride // slot.stride + 2 + MAX_SEGMENT
             buf = _Buffer(np.empty((capacity, len(p.outputs))), np.empty(capacity, dtype=np.int64), index, packed)
             self._buffers.append(buf)
+            self._channels.append((buf, slot.out_offset, slot.out_offset + slot.n_out, slot.stride))
             view = system.output_view(p.name)
             for phase in range(len(system.schedule)):
                 if phase % slot.stride == 0:
@@ -128,7 +131,10 @@ class Recorder(Observer):
             sink.scene(list(self.scene.visual_bodies()))
         self._scene_stride = max(1, round(1e9 / self.scene_rate_hz / dt)) if self.scene is not None else 0
         self._scene_times, self._scene_poses = [], []
+        # on the compiled engine the scene is drawn from the live plant: at these times
+        self.live_every_ns = self._scene_stride * dt if self._scene_stride else None
         self._batch_stride = batch_stride
+        self._next_batch_k = batch_stride
         self._next_flush_ns = self.flush_every_ns
         self._k = 0
         self._write_metadata(system)
@@ -169,6 +175,30 @@ class Recorder(Observer):
         self._k = k + 1
         if self._k % self._batch_stride == 0:
             self._write_batch(t_ns)
+
+    def sample_block(self, t_ns: np.ndarray, phases: np.ndarray, rows: np.ndarray) -> None:
+        """The exchanges at ``t_ns`` (n,) as rows (n, all outputs) of the master's buffer, in time order."""
+        for buf, lo, hi, stride in self._channels:
+            n = buf.n
+            if stride == 1:
+                m = len(t_ns)
+                buf.values[n:n + m] = rows[:, lo:hi]
+                buf.times[n:n + m] = t_ns
+            else:
+                on = phases % stride == 0
+                m = int(np.count_nonzero(on))
+                buf.values[n:n + m] = rows[on, lo:hi]
+                buf.times[n:n + m] = t_ns[on]
+            buf.n = n + m
+        self._k += len(t_ns)
+        if self._k >= self._next_batch_k:
+            self._write_batch(int(t_ns[-1]))
+            self._next_batch_k = (self._k // self._batch_stride + 1) * self._batch_stride
+
+    def sample_live(self, t_ns: int, phase: int) -> None:
+        """At ``live_every_ns``: the robot's pose for the scene."""
+        self._scene_times.append(t_ns)
+        self._scene_poses.append(self.scene.body_poses())
 
     def _write_batch(self, t_ns: int) -> None:
         """Pack everything buffered and hand it to the sink."""

@@ -1,0 +1,162 @@
+"""The compiled engine: the same exchange as the Python loop, run in C between Python's turns.
+
+Execution runs a system on this engine when every participant has a compiled
+form (``participant.compiled()`` returns a :class:`CompiledForm`: FMUs with
+real ports, the MuJoCo plant, the measurement model, tables), no manipulator
+alters signals, and every observer can either take the exchanged values in
+blocks (``sample_block``) or needs the live system only every so often
+(``sample_every_ns``). Otherwise, and when the kernel cannot be built, the
+Python engine runs, and the run says why.
+
+What is the same. The kernel (cosim/native/kernel.c) executes the three
+passes of cosim.master.system per master step in the same order, on the same
+output buffer, and its participants do the same arithmetic as their Python
+methods (the tests compare the two engines signal by signal). Observers see
+every exchange: block observers get the outputs of each exchange as one row,
+in time order; others are called live at their times, with the system in the
+state of that exchange, as in the Python loop.
+
+How the run is cut. From an exchanged state at step k the kernel runs n
+master steps (pass 3, the steps, passes 1-2 of the next exchange) and returns.
+A segment ends wherever Python has work: a participant's wake-up (the plant's
+reference re-sync every 10 ms), an observer's live time (the divergence
+monitor, the recorder's scene poses), the progress callback, and at most
+every ``MAX_SEGMENT`` steps so that Ctrl-C is seen within a few milliseconds.
+At a segment's end the block observers get its exchanges but the last; then
+every participant's ``prepare(t_ns)`` runs (re-sync, random numbers, log
+space), as the first part of the last exchange's pass 3 (an error there is an
+error of pass 3, as in the Python loop); then every observer sees the last
+exchange in its turn; then the next segment starts with the rest of pass 3.
+Observers only read outputs, and pass 3 changes none, so they see what the
+Python loop shows them, and a run that fails or is stopped leaves the same log.
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from cosim.errors import RunError
+from cosim.native import structs as S
+
+#: longest run of master steps without a return to Python
+MAX_SEGMENT = 200
+
+
+@dataclass
+class CompiledForm:
+    """A participant as the kernel steps it.
+
+    kind : a cosim.native.structs K_* code
+    state : the ctypes structure of that kind (its arrays kept alive by the participant)
+    prepare : t_ns -> None, Python's work before pass 3 of the exchange at t_ns (a segment's start)
+    wakeup : t_ns -> next time > t_ns at which ``prepare`` must run, or None
+    error : (code, t_ns) -> the exception for a kernel error code (S.E_*)
+    finish : () -> None, copy the kernel's state back into the Python object
+    """
+
+    kind: int
+    state: ctypes.Structure
+    prepare: Callable[[int], None] | None = None
+    wakeup: Callable[[int], int | None] | None = None
+    error: Callable[[int, int], Exception] | None = None
+    finish: Callable[[], None] | None = None
+    keep: tuple = field(default=())
+
+
+def unsupported(system, observers, manipulators) -> str | None:
+    """Why this run needs the Python engine, or None (compiled forms are asked for later)."""
+    if manipulators:
+        return f"manipulators alter signals ({', '.join(type(m).__name__ for m in manipulators)})"
+    for obs in observers:
+        if not callable(getattr(obs, "sample_block", None)) and not getattr(obs, "sample_every_ns", None):
+            return f"observer {type(obs).__name__} needs every step live"
+    for p in system.participants:
+        if not callable(getattr(p, "compiled", None)):
+            return f"participant {p.name} ({type(p).__name__}) has no compiled form"
+        # a subclass that overrides a hot method would be bypassed by its parent's compiled form
+        owner = next(cls for cls in type(p).__mro__ if "compiled" in vars(cls))
+        for name in _HOT:
+            if getattr(type(p), name) is not getattr(owner, name):
+                return f"participant {p.name} ({type(p).__name__}) overrides {name} of {owner.__name__}"
+    return None
+
+
+_HOT = ("set_inputs", "get_outputs", "do_step", "initialize")
+
+
+class CompiledLoop:
+    """The kernel's engine structure for one initialised system.
+
+    Raises NativeUnavailable when the kernel cannot be loaded, and returns
+    ``None`` from :meth:`build` when a participant declines (its reason in
+    ``why``).
+    """
+
+    def __init__(self, lib, system, forms):
+        self.lib, self.system, self.forms = lib, system, forms
+        slots = [system.slots[p.name] for p in system.participants]
+        index = {p.name: i for i, p in enumerate(system.participants)}
+        parts = (S.Part * len(slots))()
+        for i, (slot, form) in enumerate(zip(slots, forms)):
+            parts[i].kind = form.kind
+            parts[i].state = ctypes.addressof(form.state)
+            parts[i].inp = S.dptr(slot.in_buffer)
+        pairs, ops, sections = [], [], []
+
+        def gather_set(slot):
+            dst = np.flatnonzero(slot.in_mask)
+            ops.append((S.OP_GATHER, index[slot.participant.name], len(pairs), len(dst)))
+            pairs.extend(zip(dst.tolist(), slot.in_index.tolist()))
+            ops.append((S.OP_SET, index[slot.participant.name], 0, 0))
+
+        for plain, feeds in system.schedule:
+            start = len(ops)
+            for s in plain:
+                ops.append((S.OP_GET, index[s.participant.name], s.out_offset, s.n_out))
+            for s in feeds:
+                gather_set(s)
+                ops.append((S.OP_GET, index[s.participant.name], s.out_offset, s.n_out))
+            pass3 = len(ops)
+            for s in plain:
+                if len(s.participant.inputs):
+                    gather_set(s)
+            steps = len(ops)
+            for s in plain + feeds:
+                ops.append((S.OP_STEP, index[s.participant.name], int(s.participant.step_ns), 0))
+            sections += [start, pass3, steps, len(ops)]
+        self._ops = (S.Op * max(1, len(ops)))(*[S.Op(*op) for op in ops])
+        self._pairs = np.array(pairs if pairs else [(0, 0)], dtype=np.int64).reshape(-1)
+        self._sections = np.array(sections, dtype=np.int64)
+        self._parts = parts
+        self.engine = S.Engine(parts=parts, n_parts=len(slots), ops=self._ops, sections=S.i64ptr(self._sections),
+                               hyperperiod=system.hyperperiod, master_step_ns=system.master_step_ns,
+                               outputs=S.dptr(system.outputs), n_outputs=len(system.outputs),
+                               pairs=S.i64ptr(self._pairs))
+        self._ref = ctypes.byref(self.engine)
+        self.rows = np.empty((MAX_SEGMENT, len(system.outputs)))
+
+    def exchange(self, k: int) -> None:
+        """Passes 1-2 of the exchange at master step k; RunError from a participant on failure."""
+        if self.lib.cosim_exchange(self._ref, k) != S.E_OK:
+            raise self.failure()
+
+    def run(self, k0: int, n: int) -> int:
+        """n steps from the exchanged state at k0; the number completed (rows in ``self.rows``)."""
+        return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
+
+    def failure(self) -> Exception:
+        e = self.engine
+        form = self.forms[e.err_part]
+        t_ns = int(e.err_k) * self.system.master_step_ns
+        if form.error is not None:
+            return form.error(int(e.err_code), t_ns)
+        name = self.system.participants[e.err_part].name
+        return RunError(f"{name}: {S.ERRORS.get(e.err_code, 'an error')} failed at t = {t_ns * 1e-9:.6f} s")
+
+    def finish(self) -> None:
+        for form in self.forms:
+            if form.finish is not None:
+                form.finish()
