@@ -8,10 +8,16 @@ shared machine hits all alike), per simulated second:
 * cosim without recording: master + plant participant + measurement +
   reference + controller FMU (the paper's Simulation 1, legs {1,3});
 * cosim with full recording: the same, every signal to MCAP plus the scene;
+* at 0.5 ms also the full recording on the Python engine (``engine="python"``);
 
-at plant timestep 0.5 ms and 1 ms, controller period 1 ms. Building the system
+at plant timestep 0.5 ms and 1 ms, controller period 1 ms, on the engine the
+run chooses (``cosim_<run>_engine_<step>`` says which). Building the system
 (compiling the model, extracting the FMU) is done before each timed run and
-reported apart as ``cosim_setup_s``. Memory: peak RSS of
+reported apart as ``cosim_setup_s``. The ratios (``cosim_<run>_ratio_<step>``)
+are per simulated second: the run's stepping, without its start and stop
+(initialising the FMU, opening the log and forking its writer, closing it:
+``cosim_<run>_start_stop_s_<step>``, a fixed cost per run); the ratio of the
+whole run is beside them (``..._ratio_whole_run_<step>``). Memory: peak RSS of
 a 10 s and a 120 s recorded run, each in a fresh process.
 """
 from __future__ import annotations
@@ -33,8 +39,14 @@ from cosim import scenario, simulation
 _SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "sim1_legs13.toml"
 
 
-def _cosim(s, record: bool, path: Path, stats: dict):
-    """Build outside the timing (setup is reported apart), time the stepping of the run."""
+def _cosim(s, record: bool, path: Path, stats: dict, name: str, engine: str = "auto"):
+    """Build outside the timing (setup is reported apart), time the run.
+
+    Besides the whole run (timed by the caller), keeps in ``stats[name]`` the
+    stepping alone: the run's wall time less its start (initialising the FMU,
+    opening the log, forking its writer) and stop (closing the log), which are
+    per run, not per simulated second; those go to ``stats[name + "_fixed"]``.
+    """
     from cosim.master import Execution
     pending = {}
 
@@ -42,12 +54,16 @@ def _cosim(s, record: bool, path: Path, stats: dict):
         t0 = time.perf_counter()
         system, observers, manipulators, _, _ = simulation.build(s, record=record, output=path, quiet=True)
         stats.setdefault("setup_s", []).append(time.perf_counter() - t0)
-        pending["run"] = Execution(system, observers, manipulators)
+        pending["run"] = Execution(system, observers, manipulators, engine=engine)
 
     def fn():
-        pending.pop("run").run(s.duration_ns)
+        execution = pending.pop("run")
+        r = execution.run(s.duration_ns)
+        stats.setdefault(name, []).append(r.wall_s - r.start_s - r.stop_s)
+        stats.setdefault(name + "_fixed", []).append(r.start_s + r.stop_s)
+        stats["engine_" + name] = execution.engine + (f" ({execution.engine_note})" if execution.engine_note else "")
         if record:
-            stats["bytes"] = path.stat().st_size
+            stats["bytes_" + name] = path.stat().st_size
     fn.prepare = prepare
     return fn
 
@@ -75,27 +91,36 @@ def run(quick: bool = False) -> dict:
         tag = f"{timestep * 1e3:g}ms"
         s = scenario.load(_SCENARIO, [f"duration={sim_s}", f"plant_timestep={timestep}"])
         stats: dict = {}
-        times = interleaved({
+        runs = {
             "bare": _bare(timestep, sim_s),
-            "norecord": _cosim(s, False, tmp / "n.mcap", stats),
-            "full": _cosim(s, True, tmp / f"full_{tag}.mcap", stats),
-        }, reps)
+            "norecord": _cosim(s, False, tmp / "n.mcap", stats, "norecord"),
+            "full": _cosim(s, True, tmp / f"full_{tag}.mcap", stats, "full"),
+        }
+        if timestep == 0.0005:    # the same on the Python loop, to show what the compiled engine buys
+            runs["full_python"] = _cosim(s, True, tmp / "p.mcap", stats, "full_python", engine="python")
+        times = interleaved(runs, reps)
         out[f"cosim_setup_s_{tag}"] = float(np.median(stats["setup_s"]))
         bare, bare_spread = summary(times["bare"], 1 / sim_s)
-        norec, norec_spread = summary(times["norecord"], 1 / sim_s)
-        full, full_spread = summary(times["full"], 1 / sim_s)
+        norec, _ = summary(stats["norecord"], 1 / sim_s)
+        full, full_spread = summary(stats["full"], 1 / sim_s)
         # the bare plant timed beside the co-simulation (bench_plant times it beside the participant)
         out[f"cosim_bare_s_per_sim_s_{tag}"] = bare
         out[f"cosim_bare_s_per_sim_s_{tag}_spread"] = bare_spread
         out[f"cosim_norecord_s_per_sim_s_{tag}"] = norec
         out[f"cosim_full_s_per_sim_s_{tag}"] = full
         out[f"cosim_full_s_per_sim_s_{tag}_spread"] = full_spread
-        ratios_n = [a / b for a, b in zip(times["norecord"], times["bare"])]
-        ratios_f = [a / b for a, b in zip(times["full"], times["bare"])]
-        out[f"cosim_norecord_ratio_{tag}"] = float(np.median(ratios_n))
-        out[f"cosim_full_ratio_{tag}"] = float(np.median(ratios_f))
+        # per simulated second: the stepping of a run against the bare plant of the same repetition;
+        # the whole run (start and stop included) beside it
+        for name in [n for n in runs if n != "bare"]:
+            stepping = [a / b for a, b in zip(stats[name], times["bare"])]
+            whole = [a / b for a, b in zip(times[name], times["bare"])]
+            out[f"cosim_{name}_ratio_{tag}"] = float(np.median(stepping))
+            out[f"cosim_{name}_ratio_whole_run_{tag}"] = float(np.median(whole))
+            out[f"cosim_{name}_start_stop_s_{tag}"] = float(np.median(stats[name + "_fixed"]))
+            out[f"cosim_{name}_engine_{tag}"] = stats["engine_" + name]
         out[f"real_time_factor_full_{tag}"] = 1.0 / full
-        out[f"record_bytes_per_sim_s_{tag}"] = stats["bytes"] / sim_s
+        out[f"real_time_factor_full_whole_run_{tag}"] = 1.0 / summary(times["full"], 1 / sim_s)[0]
+        out[f"record_bytes_per_sim_s_{tag}"] = stats["bytes_full"] / sim_s
         log = _messages(tmp / f"full_{tag}.mcap")
         out[f"record_messages_per_sim_s_{tag}"] = log / sim_s
         out[f"record_messages_per_wall_s_{tag}"] = log / (full * sim_s)
