@@ -21,7 +21,12 @@ Measured three ways, for FMI 2.0 and FMI 3.0, side by side in one process:
     what the co-simulation runs: cosim.master.fmu.FMUParticipant's
     set_inputs, do_step and get_outputs, which call the C functions of the
     library fmpy loaded through ctypes prototypes made once, arguments
-    prebuilt (``fmu_sample_participant_us``).
+    prebuilt (``fmu_sample_participant_us``), on the Python engine;
+``compiled``
+    the same FMU stepped by the compiled engine (cosim.master.compiled), fed
+    by a table of the same inputs: the kernel calls the FMU's C functions
+    itself, so a sample costs the C code and three indirect calls, no
+    crossing from Python (``fmu_sample_compiled_us``).
 
 Every sample recomputes the law (new inputs were set), legs {1,3}: the forward
 kinematics runs too. Figures are medians over repetitions; spread = (max - min) / 2.
@@ -161,7 +166,23 @@ def run(quick: bool = False) -> dict:
         prefix = "fmu" if version == 2 else "fmu3"
         out[f"{prefix}_sample_participant_us"] = median
         out[f"{prefix}_sample_participant_us_spread"] = spread
+        runs = [_compiled_sample_us(version, n) for _ in range(reps)]
+        out[f"{prefix}_sample_compiled_us"] = float(np.median(runs))
+        out[f"{prefix}_sample_compiled_us_spread"] = (max(runs) - min(runs)) / 2
     return out
+
+
+def _compiled_sample_us(version: int, n: int) -> float:
+    """Wall time per sample (us) of n samples on the compiled engine, start and stop excluded."""
+    from cosim.master import Connection, Execution, System
+    from cosim.master.fmu import FMUParticipant
+    from cosim.master.sources import TableSource
+    p = FMUParticipant(ensure_fmu(version, quiet=True), "controller", step_ns=1_000_000)
+    table = TableSource("inputs", p.inputs, [0], [_inputs()], step_ns=1_000_000)
+    system = System([table, p], [Connection("inputs", port.name, "controller", port.name) for port in p.inputs])
+    execution = Execution(system, engine="compiled")
+    r = execution.run(n * 1_000_000, handle_sigint=False)
+    return (r.wall_s - r.start_s - r.stop_s) / n * 1e6
 
 
 def _participant_sampler(version: int, n: int):

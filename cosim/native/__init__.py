@@ -61,7 +61,7 @@ def library_path() -> Path:
     return cache_dir() / f"cosim_native-{source_hash()}{suffix}"
 
 
-def build(quiet: bool = True) -> Path:
+def build(quiet: bool = False) -> Path:
     """Build the kernel into the cache (if not there yet) and return the library's path.
 
     Raises NativeUnavailable with one line (the first compiler or cmake error)
@@ -77,7 +77,7 @@ def build(quiet: bool = True) -> Path:
         raise NativeUnavailable("cmake not found (the project's dependencies include the cmake package)")
     target.parent.mkdir(parents=True, exist_ok=True)
     if not quiet:
-        print(f"building the compiled engine into {target.parent} ...", file=sys.stderr)
+        print(f"building the compiled engine (once per machine) into {target.parent} ...", file=sys.stderr)
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as work:
         env = {**os.environ, "PATH": path}
         steps = [[cmake, "-S", str(SOURCE_DIR), "-B", work, "-DCMAKE_BUILD_TYPE=Release"],
@@ -94,7 +94,7 @@ def build(quiet: bool = True) -> Path:
     return target
 
 
-def load(quiet: bool = True) -> ctypes.CDLL:
+def load(quiet: bool = False) -> ctypes.CDLL:
     """The kernel library (built if needed); NativeUnavailable if that fails. Cached per process."""
     global _LIB, _FAILURE
     if _LIB is not None:
