@@ -7,11 +7,13 @@ from cosim.cli._common import add_json, mm, print_json
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="co-simulate a scenario and record it to MCAP",
+    p = subparsers.add_parser("run", help="co-simulate a scenario or a system file and record it to MCAP",
                               description="Run a scenario (TOML): the MuJoCo plant against the controller FMU, "
-                                          "every signal recorded to an MCAP log. Exit status 0 when the run "
+                                          "every signal recorded to an MCAP log; or a system file (TOML with "
+                                          "[participants.NAME] tables: any FMUs, the plant, sources, wired by "
+                                          "name; cosim.systemfile). Exit status 0 when the run "
                                           "completed, 1 when it stopped on a fault or diverged, 2 on bad input.")
-    p.add_argument("scenario", help="scenario file, e.g. scenarios/sim1_legs13.toml")
+    p.add_argument("scenario", help="scenario or system file, e.g. scenarios/sim1_legs13.toml")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (TOML value), e.g. --set legs=[1,2] --set noise.seed=3")
     p.add_argument("-o", "--output", help="log path (default: the scenario's output key)")
@@ -23,8 +25,11 @@ def register(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from cosim import scenario, simulation
-    s = scenario.load(args.scenario, args.set + ([f"engine='{args.engine}'"] if args.engine else []))
+    from cosim import scenario, simulation, systemfile
+    overrides = args.set + ([f"engine='{args.engine}'"] if args.engine else [])
+    if systemfile.is_system_file(scenario.read_toml(args.scenario)[1]):
+        return _run_system(args, overrides)
+    s = scenario.load(args.scenario, overrides)
     bar = _progress_bar(s.duration, enabled=sys.stderr.isatty() and not args.json)
     try:
         summary = simulation.run(s, record=not args.no_record, output=args.output,
@@ -44,6 +49,27 @@ def _run(args) -> int:
         print(f"log             {summary.log or '(not recorded)'}")
         print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
               f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
+    if summary.stop_reason == "interrupted":
+        return 130
+    return summary.exit_status
+
+
+def _run_system(args, overrides) -> int:
+    from cosim import systemfile
+    summary = systemfile.run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output)
+    if args.json:
+        print_json(summary.as_json())
+    else:
+        print(f"system          {summary.system} ({', '.join(summary.participants)})")
+        print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
+        print(f"log             {summary.log or '(not recorded)'}")
+        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
+              f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
+        print("final outputs (SI units; all of them with --json):")
+        for name, values in summary.final_outputs.items():
+            shown = ", ".join(f"{k} = {v:.6g}" for k, v in list(values.items())[:6])
+            more = f", ... ({len(values)} in all)" if len(values) > 6 else ""
+            print(f"  {name}: {shown}{more}")
     if summary.stop_reason == "interrupted":
         return 130
     return summary.exit_status

@@ -1,0 +1,266 @@
+"""System files: any FMUs, and the project's participants, wired by name in TOML.
+
+A scenario (cosim.scenario) describes the study's one system. A system file
+describes any system the master can run, so a controller exported from
+another tool runs against the Quattro, or FMUs run alone, from the command
+line (``cosim run SYSTEM.toml``). Top-level keys (SI units) must come before
+the first table::
+
+    duration = 2.0                      # s, required
+    output = "logs/mine.mcap"           # default logs/<file name>.mcap (relative to the working directory)
+    engine = "auto"                     # "auto", "compiled" or "python" (cosim.master.compiled)
+    master_step = 0.001                 # s, optional: default the gcd of the steps
+    connections = [
+        "plant.u[1,1] -> camera.u[1,1]",    # source.output -> target.input
+        "camera -> controller",             # every input of controller named as an output of camera
+    ]
+
+    [participants.controller]
+    fmu = "controller.fmu"              # FMI 2.0 or 3.0 co-simulation; relative to this file
+    step = 0.001
+    parameters = { lambda = 5.0 }       # start values, by variable name
+
+    [participants.setpoint]
+    constant = { "u_d[1,1]" = 0.49, "u_d[1,2]" = 0.19 }   # outputs held for the whole run
+    step = 0.001
+
+    [participants.path]
+    table = { time = [0.0, 0.5], x = [0.0, 1.0] }    # zero-order hold; a column per output
+    step = 0.001
+
+    [participants.plant]
+    quattro = { start = [0.0, 0.0, -0.85], timestep = 0.0005 }   # the MuJoCo Quattro (cosim.plant);
+    step = 0.001                                                  # other keys are PlantParams
+
+    [participants.camera]
+    directions = { kind = "white", angle_deg = 0.01, seed = 3 }  # the measurement model
+    step = 0.001
+
+Each participant has exactly one kind key (``fmu``, ``constant``, ``table``,
+``quattro``, ``directions``) and a ``step``. Unknown keys, a second kind, a
+missing FMU, an unknown name in a connection (the error lists the valid ones)
+and steps that are not multiples of the master step are all bad input. Every
+output of every participant is recorded; every signal is checked for NaN and
+infinity every 10 ms of simulated time, and a non-finite one stops the run as
+diverged.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import InputError, ScenarioError
+
+_TOP = ("duration", "output", "engine", "master_step", "connections", "participants")
+_KINDS = ("fmu", "constant", "table", "quattro", "directions")
+_EXTRA = {"fmu": ("parameters",)}
+
+
+@dataclass(frozen=True)
+class SystemSummary:
+    """What ``cosim run SYSTEM.toml`` prints. SI units."""
+
+    system: str
+    participants: list
+    stop_reason: str
+    faulted: bool
+    log: str | None
+    real_time_factor: float
+    sim_time_s: float
+    wall_s: float
+    engine: str
+    engine_note: str
+    final_outputs: dict = field(default_factory=dict)   # participant -> {output: value} at the end
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+    @property
+    def exit_status(self) -> int:
+        return 1 if self.faulted else 0
+
+
+def is_system_file(data: dict) -> bool:
+    """Whether parsed TOML describes a system (it has a ``participants`` table)."""
+    return isinstance(data.get("participants"), dict)
+
+
+def _seconds_ns(value, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ScenarioError(f"{key} must be a positive number of seconds, got {value!r}")
+    ns = round(value * 1e9)
+    if abs(ns - value * 1e9) > 1e-3:
+        raise ScenarioError(f"{key} = {value!r} s is not a whole number of nanoseconds")
+    return int(ns)
+
+
+def _participant(name: str, spec, base: Path):
+    """One participant from its table."""
+    from cosim.master.participant import Port
+    from cosim.master.sources import TableSource
+    where = f"participants.{name}"
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{where} must be a table")
+    kinds = [k for k in _KINDS if k in spec]
+    if len(kinds) != 1:
+        raise ScenarioError(f"{where} needs exactly one of {', '.join(_KINDS)}; has {kinds or 'none'}")
+    kind = kinds[0]
+    unknown = sorted(set(spec) - {kind, "step"} - set(_EXTRA.get(kind, ())))
+    if unknown:
+        valid = ", ".join((kind, "step") + _EXTRA.get(kind, ()))
+        raise ScenarioError(f"{where}: unknown key(s) {', '.join(unknown)}; valid for {kind}: {valid}")
+    if "step" not in spec:
+        raise ScenarioError(f"{where} lacks its step (s)")
+    step_ns = _seconds_ns(spec["step"], f"{where}.step")
+    value = spec[kind]
+    if kind == "fmu":
+        from cosim.master.fmu import FMUParticipant
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where}.fmu must be a path string, got {value!r}")
+        params = spec.get("parameters", {})
+        if not isinstance(params, dict):
+            raise ScenarioError(f"{where}.parameters must be a table of name = value")
+        path = Path(value) if Path(value).is_absolute() else base / value
+        return FMUParticipant(path, name, step_ns=step_ns, parameters=params)
+    if not isinstance(value, dict) or not value:
+        raise ScenarioError(f"{where}.{kind} must be a non-empty table")
+    if kind == "constant":
+        bad = [k for k, v in value.items() if isinstance(v, bool) or not isinstance(v, (int, float))]
+        if bad:
+            raise ScenarioError(f"{where}.constant: values must be numbers; not {', '.join(bad)}")
+        return TableSource(name, tuple(Port(k, "") for k in value), [0], [list(map(float, value.values()))],
+                           step_ns=step_ns)
+    if kind == "table":
+        if "time" not in value:
+            raise ScenarioError(f"{where}.table needs a time column (s)")
+        columns = {k: v for k, v in value.items() if k != "time"}
+        try:
+            times = np.array([_seconds_ns(t, f"{where}.table.time") if t else 0 for t in value["time"]])
+            rows = np.array([list(map(float, col)) for col in columns.values()]).T
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{where}.table: time and every column must be lists of numbers") from None
+        if not columns or rows.shape != (len(times), len(columns)):
+            raise ScenarioError(f"{where}.table: every column must have as many values as time ({len(times)})")
+        return TableSource(name, tuple(Port(k, "") for k in columns), times, rows, step_ns=step_ns)
+    if kind == "quattro":
+        from cosim.plant import QuattroPlant
+        from cosim.plant.participant import DEFAULT_START
+        options = dict(value)
+        start = options.pop("start", DEFAULT_START)
+        timestep = options.pop("timestep", 0.0005)
+        physics_ns = _seconds_ns(timestep, f"{where}.quattro.timestep")
+        if step_ns % physics_ns:
+            raise ScenarioError(f"{where}: step {spec['step']} s is not a multiple of quattro.timestep {timestep} s")
+        return QuattroPlant(start=start, params={**options, "timestep_s": timestep}, name=name,
+                            substeps=step_ns // physics_ns)
+    from cosim.master.measurement import DirectionMeasurement
+    options = dict(value)
+    unknown = sorted(set(options) - {"kind", "angle_deg", "seed", "n"})
+    if unknown:
+        raise ScenarioError(f"{where}.directions: unknown key(s) {', '.join(unknown)}; valid: kind, angle_deg, seed, n")
+    return DirectionMeasurement(step_ns=step_ns, kind=options.get("kind", "none"),
+                                angle_rad=math.radians(float(options.get("angle_deg", 0.0))),
+                                seed=int(options.get("seed", 0)), n=int(options.get("n", 4)), name=name)
+
+
+def _connections(items, participants: dict) -> list:
+    from cosim.errors import WiringError
+    from cosim.master import Connection, connect_matching
+    if not isinstance(items, list) or not all(isinstance(c, str) for c in items):
+        raise ScenarioError("connections must be a list of strings like 'a.out -> b.in' or 'a -> b'")
+    out = []
+    for text in items:
+        left, sep, right = text.partition("->")
+        if sep and "." not in left and "." not in right:
+            source, target = left.strip(), right.strip()
+            for end in (source, target):
+                if end not in participants:
+                    raise WiringError(f"connection {text!r}: no participant {end!r}; valid: {sorted(participants)}")
+            matched = connect_matching(participants[source], participants[target])
+            if not matched:
+                raise WiringError(f"connection {text!r}: {target} has no input named as an output of {source}")
+            out += matched
+        else:
+            out.append(Connection.parse(text))
+    return out
+
+
+def load(path, overrides=()):
+    """Read and validate a system file: (System, settings dict, text)."""
+    from cosim.master import System
+    from cosim.master.execution import ENGINES
+    from cosim.scenario import parse_overrides, read_toml
+    path = Path(path)
+    text, data = read_toml(path, what="system file")
+    for key, value in parse_overrides(overrides).items():
+        # dotted keys reach into tables: participants.controller.parameters.lambda=3
+        node = data
+        *parents, last = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f"--set {key}: {part} is not a table")
+        node[last] = value
+    if not is_system_file(data) or not data["participants"]:
+        raise ScenarioError(f"{path} has no [participants.NAME] tables; a system file needs at least one")
+    unknown = sorted(set(data) - set(_TOP))
+    if unknown:
+        raise ScenarioError(f"{path}: unknown key(s) {', '.join(unknown)}; valid: {', '.join(_TOP)} "
+                            "(top-level keys go before the first [participants.NAME] table)")
+    if "duration" not in data:
+        raise ScenarioError(f"{path} lacks the duration (s)")
+    engine = data.get("engine", "auto")
+    if engine not in ENGINES:
+        raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    settings = {"duration_ns": _seconds_ns(data["duration"], "duration"), "engine": engine,
+                "output": Path(data["output"]) if data.get("output") else Path("logs") / f"{path.stem}.mcap",
+                "name": path.stem}
+    built = {}
+    try:
+        for name, spec in data["participants"].items():
+            built[name] = _participant(name, spec, path.parent)
+        connections = _connections(data.get("connections", []), built)
+        master_ns = _seconds_ns(data["master_step"], "master_step") if "master_step" in data else None
+        system = System(list(built.values()), connections, master_step_ns=master_ns)
+    except BaseException:
+        for p in built.values():
+            p.terminate()
+        raise
+    return system, settings, text
+
+
+def run(path, *, overrides=(), record: bool = True, output=None, progress=None) -> SystemSummary:
+    """Run a system file; the summary says how it ended and holds every final output."""
+    from cosim.master import Execution
+    from cosim.master.monitor import DivergenceMonitor
+    system, settings, text = load(path, overrides)
+    observers = [DivergenceMonitor(every_ns=max(system.master_step_ns, 10_000_000))]
+    log = None
+    if record:
+        from cosim.recording.recorder import Recorder
+        log = Path(output) if output else settings["output"]
+        attachments = [("system.toml", "application/toml", text.encode())]
+        for p in system.participants:
+            if hasattr(p, "model_description_xml"):
+                attachments.append((f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml()))
+        scene = next((p for p in system.participants if hasattr(p, "body_poses")), None)
+        metadata = {"system": {"file": str(path), "duration_ns": settings["duration_ns"],
+                               "engine": settings["engine"]}}
+        try:
+            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene))
+        except InputError:
+            for p in system.participants:
+                p.terminate()
+            raise
+    execution = Execution(system, observers, progress=progress, engine=settings["engine"])
+    result = execution.run(settings["duration_ns"])
+    finals = {p.name: dict(zip([port.name for port in p.outputs], system.output_view(p.name).tolist()))
+              for p in system.participants}
+    return SystemSummary(system=settings["name"], participants=[p.name for p in system.participants],
+                         stop_reason=result.stop_reason, faulted=result.faulted, log=str(log) if log else None,
+                         real_time_factor=result.real_time_factor, sim_time_s=result.t_end_ns * 1e-9,
+                         wall_s=result.wall_s, engine=execution.engine, engine_note=execution.engine_note,
+                         final_outputs=finals)

@@ -1,0 +1,99 @@
+"""System files: any FMUs and the project's participants wired by name; the real FMUs and plant."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import scenario, simulation, systemfile
+from cosim.errors import BadFMUError, InputError, ScenarioError, WiringError
+from cosim.fmu import ensure_fmu
+from cosim.recording.reader import read_log
+
+ROOT = Path(__file__).resolve().parents[1]
+SYSTEMS = ROOT / "scenarios" / "systems"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fmus():
+    return {v: ensure_fmu(v, quiet=True) for v in (2, 3)}
+
+
+def test_two_fmus_without_the_plant_run_and_are_recorded(tmp_path):
+    summary = systemfile.run(SYSTEMS / "fmi2_vs_fmi3.toml", output=tmp_path / "two.mcap")
+    assert summary.stop_reason == "completed" and not summary.faulted and summary.engine == "compiled"
+    log = read_log(tmp_path / "two.mcap")
+    assert sorted(log.signals) == ["fmi2", "fmi3", "inputs"]
+    a, b = log.signals["fmi2"], log.signals["fmi3"]
+    assert len(a) == 51 and np.array_equal(a.t_ns, b.t_ns)
+    assert np.array_equal(a.values, b.values)           # the two builds of one C source agree to the bit
+    # legs {1,3} observed, the goal differs from the start: the law commands a motion
+    assert np.abs(a.group("qdot_cmd")).max() > 0.1
+    assert summary.final_outputs["fmi2"]["qdot_cmd[1]"] == a.column("qdot_cmd[1]")[-1]
+
+
+def test_the_quattro_loop_as_a_system_file_matches_the_scenario(tmp_path):
+    summary = systemfile.run(SYSTEMS / "quattro_sim1.toml", overrides=["duration=0.5"], record=False)
+    s = scenario.load(ROOT / "scenarios" / "sim1_legs13.toml", ["duration=0.5"])
+    reference = simulation.run(s, record=False, quiet=True)
+    P = [summary.final_outputs["plant"][f"P.{a}"] for a in "xyz"]
+    assert np.allclose(P, reference.final_position, rtol=0, atol=1e-12)
+    # and a parameter reached through --set style overrides changes the run
+    slower = systemfile.run(SYSTEMS / "quattro_sim1.toml", record=False,
+                            overrides=["duration=0.5", "participants.controller.parameters.lambda=2.0"])
+    P2 = [slower.final_outputs["plant"][f"P.{a}"] for a in "xyz"]
+    goal = np.array(s.goal)
+    assert np.linalg.norm(np.array(P2) - goal) > np.linalg.norm(np.array(P) - goal)
+
+
+_FMU = "fmu = '{fmu}'\nstep = 0.001\n"
+
+
+@pytest.mark.parametrize("text, error, fragment", [
+    ("duration = 1.0\n", ScenarioError, "no [participants.NAME] tables"),
+    ("duration = 1.0\ncolour = 'red'\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
+     "unknown key(s) colour"),
+    ("[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError, "lacks the duration"),
+    ("duration = 1.0\n[participants.a]\nconstant = {x = 1.0}\ntable = {time = [0.0], x = [1.0]}\nstep = 0.001\n",
+     ScenarioError, "exactly one of"),
+    ("duration = 1.0\n[participants.a]\nconstant = {x = 1.0}\n", ScenarioError, "lacks its step"),
+    ("duration = 1.0\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\ngain = 2\n", ScenarioError,
+     "unknown key(s) gain"),
+    ("duration = 1.0\n[participants.c]\nfmu = 'missing.fmu'\nstep = 0.001\n", BadFMUError, "does not exist"),
+    ("duration = 1.0\nconnections = ['a.x -> c.nothing']\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n"
+     "[participants.c]\n" + _FMU, WiringError, "valid:"),
+    ("duration = 1.0\nconnections = ['a -> d']\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n",
+     WiringError, "no participant 'd'"),
+    ("duration = 1.0\nmaster_step = 0.001\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.0015\n",
+     WiringError, "not an integer multiple"),
+    ("duration = 1.0\n[participants.p]\nquattro = {start = [0.0, 0.0, -0.85], timestep = 0.0003}\nstep = 0.001\n",
+     ScenarioError, "not a multiple of quattro.timestep"),
+    ("duration = 1.0\n[participants.p]\nquattro = {start = [0.0, 0.0, -3.0]}\nstep = 0.001\n",
+     InputError, ""),
+    ("duration = 1.0\nengine = 'fast'\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
+     "engine must be one of"),
+])
+def test_bad_system_files_are_bad_input(tmp_path, fmus, text, error, fragment):
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace("{fmu}", fmus[2].as_posix()))
+    with pytest.raises(error) as info:
+        systemfile.run(path, record=False)
+    assert fragment in str(info.value) and "\n" not in str(info.value)
+    assert isinstance(info.value, InputError)
+
+
+def test_a_non_finite_signal_stops_a_system_run_as_diverged_with_exit_1(tmp_path):
+    path = tmp_path / "nan.toml"
+    path.write_text("duration = 0.1\n[participants.path]\ntable = {time = [0.0, 0.03], x = [1.0, nan]}\n"
+                    "step = 0.001\n")
+    out = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "-o", str(tmp_path / "n.mcap")],
+                         capture_output=True, text=True)
+    assert out.returncode == 1, out.stderr
+    assert "diverged: path.x is nan at t = 0.0300 s" in out.stdout
+    log = read_log(tmp_path / "n.mcap")
+    # the monitor runs before the recorder: the last row recorded is the one before the NaN
+    assert log.signals["path"].t_ns[-1] == 29_000_000 and log.metadata["result"]["stop_reason"].startswith("diverged")
+    bad = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "--set", "engine='fast'"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
