@@ -100,16 +100,21 @@ def _sweep(args) -> int:
     finally:
         if bar is not None:
             bar.close()
+    status = 130 if result.interrupted else 0
+    if result.interrupted:
+        done = sum(1 for r in result.rows if r["stop_reason"] != "interrupted: not run")
+        print(f"cosim sweep: interrupted after {done} of {len(result.rows)} runs; the table has them, "
+              "the others are marked 'interrupted: not run'", file=sys.stderr)
     if args.json:
         print_json(result.as_json())
-        return 0
+        return status
     print(_summary_table(sweep, result.rows))
     c = result.cluster
     print(f"{len(result.rows)} runs on {c.workers} worker(s): start-up {c.startup_s:.1f} s, "
           f"runs {result.run_s:.1f} s wall")
     for f in result.files:
         print(f"wrote {f}")
-    return 0
+    return status
 
 
 def _summary_table(sweep, rows) -> str:

@@ -66,7 +66,9 @@ def _outcome(row) -> str:
 
 
 def classify(row) -> str:
-    """agree-stable, agree-unstable, too-short, stable-but-stopped, unstable-but-converged."""
+    """agree-stable, agree-unstable, too-short, stable-but-stopped, unstable-but-converged, not-run."""
+    if row["stop_reason"].startswith("interrupted: not run"):
+        return "not-run"
     if row["predicted_stable"]:
         if row["converged"]:
             return "agree-stable"
@@ -85,6 +87,7 @@ _CLASSES = {
     "stable-not-settled": "predicted stable, completed without settling to 2 %",
     "stable-but-stopped": "predicted stable, but the run diverged or faulted",
     "unstable-but-converged": "predicted unstable, but converged",
+    "not-run": "not run: the sweep was interrupted",
 }
 
 
@@ -126,8 +129,9 @@ def _panel_rows(sweep, table) -> list[str]:
         pairs = [m for members in lines.values() for m in members]
         kinds = [classify(r) for _, r in pairs]
         agree_s, agree_u = kinds.count("agree-stable"), kinds.count("agree-unstable")
+        disagree = len(pairs) - agree_s - agree_u - kinds.count("not-run")
         title = ", ".join(_label(k, v) for k, v in panel) if panel else "all"
-        out.append(f"| {title} | {len(pairs)} | {agree_s} | {agree_u} | {len(pairs) - agree_s - agree_u} | "
+        out.append(f"| {title} | {len(pairs)} | {agree_s} | {agree_u} | {disagree} | "
                    + " | ".join(_comparison_cells(settling_comparison(pairs))) + " |")
     return out
 

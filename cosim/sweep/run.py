@@ -31,9 +31,10 @@ class SweepResult:
     files: list[Path] = field(default_factory=list)
     cluster: ClusterInfo | None = None
     run_s: float = 0.0
+    interrupted: bool = False      # Ctrl-C: a partial table, unrun points marked "interrupted: not run"
 
     def as_json(self) -> dict:
-        return {"table": str(self.table_path), "rows": self.rows}
+        return {"table": str(self.table_path), "rows": self.rows, "interrupted": self.interrupted}
 
 
 def default_output(sweep) -> Path:
@@ -60,6 +61,10 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     progress : callable(done, total), optional
     figures : bool
         Draw the figures and write sweep.md (the table is always written).
+
+    A Ctrl-C (KeyboardInterrupt) while the points run cancels the rest and
+    still writes the table and the report, with the unrun points' stop reason
+    ``interrupted: not run``; ``interrupted`` is then set in the result.
     """
     outdir = Path(outdir) if outdir is not None else default_output(sweep)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -71,7 +76,8 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     files = [table_path]
     if figures:
         files += write_report(sweep, table, outdir, cluster=run.cluster, run_s=run.run_s)
-    return SweepResult(table_path=table_path, rows=table, files=files, cluster=run.cluster, run_s=run.run_s)
+    return SweepResult(table_path=table_path, rows=table, files=files, cluster=run.cluster, run_s=run.run_s,
+                       interrupted=run.interrupted)
 
 
 def write_report(sweep, table, outdir: Path, *, cluster=None, run_s=None) -> list[Path]:

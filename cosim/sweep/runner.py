@@ -180,6 +180,36 @@ def _warm_up() -> dict:
 
 
 @contextlib.contextmanager
+def _sigint_ignored():
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _sigint_flag():
+    """A threading.Event set by SIGINT while inside (in the main thread; elsewhere never set)."""
+    import signal
+    import threading
+    flag = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.set())
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
 def cluster(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: on an embedded LocalCluster, or connected to ``scheduler``.
 
@@ -214,10 +244,13 @@ def cluster(workers: int | None = None, scheduler: str | None = None):
         # the scheduler's HTTP server (dashboard, health) on a free port: 8787 may be another cluster's.
         # Dask's own logs are silenced: a failed run is a row of the table, a lost worker too, and the
         # shutdown can log a harmless heartbeat race as an error
-        local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                             silence_logs=logging.CRITICAL)
-        client = Client(local, set_as_default=False)
-        client.wait_for_workers(n)
+        # the workers are started ignoring SIGINT (inherited through exec): a Ctrl-C at the terminal
+        # reaches the whole process group, and only this process should act on it (a partial table)
+        with _sigint_ignored():
+            local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                                 silence_logs=logging.CRITICAL)
+            client = Client(local, set_as_default=False)
+            client.wait_for_workers(n)
     try:
         try:
             found = client.run(_warm_up)
@@ -243,6 +276,7 @@ class SweepRun:
     figures: list[dict]       # run_point's dict per point, index = point index
     cluster: ClusterInfo
     run_s: float              # from the first submission to the last result (s)
+    interrupted: bool = False  # Ctrl-C: the points not finished have the stop reason INTERRUPTED
 
 
 def run_points(points, *, log_dir: Path | None = None, workers: int | None = None, scheduler: str | None = None,
@@ -292,21 +326,45 @@ def _submit_all(client, info, points, log_dir, progress, band) -> SweepRun:
         futures[future] = (p.index, log_path)
     figures: dict[int, dict] = {}
     done = 0
-    try:
-        for future in as_completed(list(futures), loop=client.loop):
-            index, log_path = futures[future]
-            try:
-                figures[index] = future.result()
-            except Exception as exc:  # the task itself failed: the worker died or could not unpickle
-                message = " ".join(str(exc).split()) or "no message"
-                figures[index] = failed_row(f"error: worker lost: {type(exc).__name__}: {message}", log_path or "")
-            done += 1
-            if progress is not None:
-                progress(done, len(futures))
-    except BaseException:
+    interrupted = False
+    # Ctrl-C sets a flag read between waits: a KeyboardInterrupt raised inside Dask's client code can
+    # leave its locks broken (measured: "cannot release un-acquired lock"), so none is let in there
+    with _sigint_flag() as stop:
+        try:
+            results = as_completed(list(futures), loop=client.loop)
+            while not results.is_empty() and not stop.is_set():
+                finished = results.next_batch(block=False)
+                if not finished:
+                    stop.wait(0.05)
+                for future in finished:
+                    index, log_path = futures[future]
+                    try:
+                        figures[index] = future.result()
+                    except Exception as exc:  # the task itself failed: the worker died or could not unpickle
+                        message = " ".join(str(exc).split()) or "no message"
+                        figures[index] = failed_row(f"error: worker lost: {type(exc).__name__}: {message}",
+                                                    log_path or "")
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(futures))
+            interrupted = not results.is_empty()
+        except KeyboardInterrupt:   # from a progress callback, or a second Ctrl-C outside the handler
+            interrupted = True
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+    if interrupted:
+        # keep what finished: the caller writes a partial table, the rest marked as not run
         client.cancel(list(futures))
-        raise
+        for future, (index, log_path) in futures.items():
+            figures.setdefault(index, failed_row(INTERRUPTED, log_path or ""))
     missing = [p.index for p in points if p.index not in figures]
     if missing:
         raise RunError(f"the Dask cluster returned no result for points {missing}")
-    return SweepRun(figures=[figures[p.index] for p in points], cluster=info, run_s=time.perf_counter() - t0)
+    return SweepRun(figures=[figures[p.index] for p in points], cluster=info, run_s=time.perf_counter() - t0,
+                    interrupted=interrupted)
+
+
+#: the stop reason of the points a Ctrl-C left unrun
+INTERRUPTED = "interrupted: not run"
+

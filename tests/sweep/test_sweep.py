@@ -207,3 +207,20 @@ def status_of(argv) -> int:
         return main(argv)
     except SystemExit as exc:
         return exc.code
+
+
+def test_an_interrupted_sweep_writes_the_runs_it_finished(sweep_file, tmp_path):
+    """Ctrl-C (a KeyboardInterrupt while the points run): the finished ones are in the table, the rest marked."""
+    sweep = spec.load(sweep_file)
+
+    def interrupt(done, total):
+        raise KeyboardInterrupt
+    result = run_sweep(sweep, tmp_path, workers=1, progress=interrupt)
+    assert result.interrupted
+    reasons = [r["stop_reason"] for r in result.rows]
+    finished = [r for r in reasons if r != "interrupted: not run"]
+    assert 1 <= len(finished) < len(reasons)
+    assert all(r == "completed" or r.startswith("diverged") for r in finished)
+    text = (tmp_path / results.TABLE_NAME).read_text()
+    assert text.count("interrupted: not run") == len(reasons) - len(finished)
+    assert "not run: the sweep was interrupted" in (tmp_path / "sweep.md").read_text()
