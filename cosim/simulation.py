@@ -117,6 +117,11 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     times, rows = reference_table(s)
     reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
     fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu(s.fmi_version, quiet=quiet)
+    if s.engine != "python":
+        # build the kernel now if it is not there, so a first run's wall time (and RTF) is the run's;
+        # a failure is remembered and reported by the engine choice
+        from cosim.native import available
+        available()
     controller = FMUParticipant(fmu_path, "controller", step_ns=s.controller_step_ns,
                                 parameters=controller_parameters(s))
     connections = []

@@ -215,6 +215,9 @@ def load(path, overrides=()):
     engine = data.get("engine", "auto")
     if engine not in ENGINES:
         raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine != "python":
+        from cosim.native import available
+        available()       # build the kernel before the run, so its wall time is the run's
     settings = {"duration_ns": _seconds_ns(data["duration"], "duration"), "engine": engine,
                 "output": Path(data["output"]) if data.get("output") else Path("logs") / f"{path.stem}.mcap",
                 "name": path.stem}
