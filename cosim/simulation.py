@@ -41,16 +41,10 @@ RESIDUAL_LIMIT_M = 1e-3
 TILT_LIMIT_RAD = math.radians(5.0)
 
 
-@dataclass(frozen=True)
-class RunSummary:
-    """What ``cosim run`` prints. SI units."""
+@dataclass(frozen=True, kw_only=True)
+class RunOutcome:
+    """How a run ended, as ``cosim run`` reports it (scenarios and system files). SI units."""
 
-    scenario: str
-    legs: list
-    goal: list
-    final_position: list
-    final_error_m: float
-    converged: bool
     stop_reason: str
     faulted: bool
     log: str | None
@@ -66,6 +60,18 @@ class RunSummary:
     @property
     def exit_status(self) -> int:
         return 1 if self.faulted else 0
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSummary(RunOutcome):
+    """A scenario's run: where the platform ended against the goal."""
+
+    scenario: str
+    legs: list
+    goal: list
+    final_position: list
+    final_error_m: float
+    converged: bool
 
 
 def reference_table(s: Scenario):

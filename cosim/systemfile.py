@@ -47,40 +47,26 @@ diverged.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import InputError, ScenarioError
+from cosim.simulation import RunOutcome
 
 _TOP = ("duration", "output", "engine", "master_step", "connections", "participants")
 _KINDS = ("fmu", "constant", "table", "quattro", "directions")
 _EXTRA = {"fmu": ("parameters",)}
 
 
-@dataclass(frozen=True)
-class SystemSummary:
-    """What ``cosim run SYSTEM.toml`` prints. SI units."""
+@dataclass(frozen=True, kw_only=True)
+class SystemSummary(RunOutcome):
+    """A system file's run: every participant's outputs at the end."""
 
     system: str
     participants: list
-    stop_reason: str
-    faulted: bool
-    log: str | None
-    real_time_factor: float
-    sim_time_s: float
-    wall_s: float
-    engine: str
-    engine_note: str
     final_outputs: dict = field(default_factory=dict)   # participant -> {output: value} at the end
-
-    def as_json(self) -> dict:
-        return asdict(self)
-
-    @property
-    def exit_status(self) -> int:
-        return 1 if self.faulted else 0
 
 
 def is_system_file(data: dict) -> bool:
