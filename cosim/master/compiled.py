@@ -16,19 +16,20 @@ every exchange: block observers get the outputs of each exchange as one row,
 in time order; others are called live at their times, with the system in the
 state of that exchange, as in the Python loop.
 
-How the run is cut. From an exchanged state at step k the kernel runs n
-master steps (pass 3, the steps, passes 1-2 of the next exchange) and returns.
+How the run is cut. From a complete exchange at step k the kernel runs n
+master steps (the steps, then passes 1-3 of the next exchange, whose outputs
+become a row for the observers) and returns after passes 1-2 of the last.
 A segment ends wherever Python has work: a participant's wake-up (the plant's
 reference re-sync every 10 ms), an observer's live time (the divergence
 monitor, the recorder's scene poses), the progress callback, and at most
 every ``MAX_SEGMENT`` steps so that Ctrl-C is seen within a few milliseconds.
 At a segment's end the block observers get its exchanges but the last; then
 every participant's ``prepare(t_ns)`` runs (re-sync, random numbers, log
-space), as the first part of the last exchange's pass 3 (an error there is an
-error of pass 3, as in the Python loop); then every observer sees the last
-exchange in its turn; then the next segment starts with the rest of pass 3.
-Observers only read outputs, and pass 3 changes none, so they see what the
-Python loop shows them, and a run that fails or is stopped leaves the same log.
+space), then pass 3 of the last exchange (an error in either is an error of
+that pass 3, as in the Python loop, and the exchange is not observed); then
+every observer sees the last exchange in its turn. So observers see what the
+Python loop shows them, when it shows it, and a run that fails or is stopped
+leaves the same log.
 """
 from __future__ import annotations
 
@@ -54,6 +55,8 @@ class CompiledForm:
     prepare : t_ns -> None, Python's work before pass 3 of the exchange at t_ns (a segment's start)
     wakeup : t_ns -> next time > t_ns at which ``prepare`` must run, or None
     error : (code, t_ns) -> the exception for a kernel error code (S.E_*)
+    start : () -> None, run once when the kernel takes the participant over (not when another
+        participant's refusal sends the run to the Python engine: forms are made without side effects)
     finish : () -> None, copy the kernel's state back into the Python object
     """
 
@@ -62,6 +65,7 @@ class CompiledForm:
     prepare: Callable[[int], None] | None = None
     wakeup: Callable[[int], int | None] | None = None
     error: Callable[[int, int], Exception] | None = None
+    start: Callable[[], None] | None = None
     finish: Callable[[], None] | None = None
     keep: tuple = field(default=())
 
@@ -137,14 +141,26 @@ class CompiledLoop:
                                pairs=S.i64ptr(self._pairs))
         self._ref = ctypes.byref(self.engine)
         self.rows = np.empty((MAX_SEGMENT, len(system.outputs)))
+        for form in forms:
+            if form.start is not None:
+                form.start()
 
     def exchange(self, k: int) -> None:
         """Passes 1-2 of the exchange at master step k; RunError from a participant on failure."""
         if self.lib.cosim_exchange(self._ref, k) != S.E_OK:
             raise self.failure()
 
+    def inputs(self, k: int) -> None:
+        """Pass 3 of the exchange at master step k; RunError from a participant on failure."""
+        if self.lib.cosim_inputs(self._ref, k) != S.E_OK:
+            raise self.failure()
+
     def run(self, k0: int, n: int) -> int:
-        """n steps from the exchanged state at k0; the number completed (rows in ``self.rows``)."""
+        """n steps from the complete exchange at k0 (cosim_run); n, or the rows written before an error.
+
+        ``self.rows[j]`` is the exchange at k0 + 1 + j for j < n - 1; the one at k0 + n is in
+        the system's output buffer, its pass 3 not yet run.
+        """
         return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
 
     def failure(self) -> Exception:

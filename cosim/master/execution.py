@@ -258,16 +258,17 @@ class Execution:
                     seen.add(id(obs))
 
         def python_turn(k):
-            """Python's work before pass 3 at k; an error here is an error of that pass."""
+            """Python's work before pass 3 at k, then pass 3; an error in either is one of that pass."""
             for prep in prepares:
                 prep(k * dt)
+            loop.inputs(k)
 
-        k = 0
         seen: set = set()
         loop.exchange(0)
-        if n_steps:
+        if n_steps and not self._interrupted:
             python_turn(0)
         instant(0, outputs.copy(), seen)
+        k = 0
         while k < n_steps:
             if self._interrupted:
                 self._interrupted_at = k
@@ -282,17 +283,19 @@ class Execution:
             n = end - k
             done = loop.run(k, n)
             seen = set()
-            if done:
-                self._k, self._t = k + done, (k + done) * dt
-                deliver(k + 1, loop.rows[:done - 1])
-                if done == n and end < n_steps and not self._interrupted:
-                    python_turn(end)
-                instant(k + done, loop.rows[done - 1], seen)
             if done < n:
-                # the failing call was pass 3 or a step at k + done, or the next exchange at k + done + 1
-                self._t = int(loop.engine.err_k) * dt
+                # the rows written are complete exchanges; the failure was in the steps at
+                # k + done or in the exchange after them (err_k says which)
+                deliver(k + 1, loop.rows[:done])
+                self._k = int(loop.engine.err_k)
+                self._t = self._k * dt
                 raise loop.failure()
             k = end
+            self._k, self._t = k, k * dt
+            deliver(k - n + 1, loop.rows[:n - 1])
+            if k < n_steps and not self._interrupted:
+                python_turn(k)
+            instant(k, outputs.copy(), seen)
             if self.progress is not None and k % self.progress_every == 0:
                 self.progress(k * dt)
         # the state at the end is exchanged; observers that were not called live at it see it now

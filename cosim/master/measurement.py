@@ -144,7 +144,7 @@ class DirectionMeasurement(Participant):
         kind = {"none": 0, "constant": 1, "white": 2}[self.kind]      # kernel.c's codes
         st = S.Directions(n=self.n, kind=kind, out=S.dptr(self._out), k=self._k, base=0, cap=0)
         keep = []
-        prepare = None
+        prepare = start = None
         if self.kind == "constant":
             rot = np.ascontiguousarray(self._rotations)
             st.rot = S.dptr(rot)
@@ -152,9 +152,13 @@ class DirectionMeasurement(Participant):
         elif self.kind == "white":
             if self._k % _BLOCK:      # mid-block (only if sampled before): start from a fresh Python state
                 return None
-            window = np.concatenate([self._new_block(), self._new_block()])
+            window = np.empty((2 * _BLOCK, self.n, 3))
             st.white, st.base, st.cap = S.dptr(window), self._k, 2 * _BLOCK
             keep.append(window)
+
+            def start():       # the draws, once the kernel runs (a refused engine draws nothing)
+                window[:_BLOCK] = self._new_block()
+                window[_BLOCK:] = self._new_block()
 
             def prepare(t_ns):
                 if st.k - st.base >= _BLOCK:
@@ -167,7 +171,7 @@ class DirectionMeasurement(Participant):
             if kind == 2 and st.k % _BLOCK:
                 start = (st.k // _BLOCK) * _BLOCK - st.base
                 self._block = keep[0][start:start + _BLOCK].copy()
-        return CompiledForm(S.K_DIRECTIONS, st, prepare=prepare, finish=finish, keep=tuple(keep))
+        return CompiledForm(S.K_DIRECTIONS, st, prepare=prepare, start=start, finish=finish, keep=tuple(keep))
 
     def describe(self) -> dict:
         return {"noise.kind": self.kind, "noise.angle_rad": repr(self.angle_rad), "noise.seed": str(self.seed)}

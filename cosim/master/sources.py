@@ -26,7 +26,7 @@ class TableSource(Participant):
     def __init__(self, name: str, outputs, times_ns, values, step_ns: int):
         self.name = name
         self.outputs = tuple(outputs)
-        self.times_ns = np.asarray(times_ns, dtype=np.int64)
+        self.times_ns = np.ascontiguousarray(times_ns, dtype=np.int64)
         self.values = np.ascontiguousarray(values, dtype=float)
         if self.values.shape != (len(self.times_ns), len(self.outputs)):
             raise InputError(f"{name}: values must be ({len(self.times_ns)}, {len(self.outputs)}), "

@@ -150,9 +150,11 @@ static void mujoco_decode(mujoco_t *p, double *out) {
         double w = b[p->i_quat], x = b[p->i_quat + 1], y = b[p->i_quat + 2], z = b[p->i_quat + 3];
         b[p->i_angle] = 2.0 * atan2(sqrt(x * x + y * y + z * z), fabs(w));
     }
-    if (p->i_gap >= 0) {
-        double worst = -1.0;
-        for (int64_t g = 0; g < p->n_gaps; g++) {
+    if (p->i_gap >= 0 && p->n_gaps > 0) {
+        /* as Python's max(): the first value unless a later one is larger (a NaN only if first) */
+        const double *v0 = b + p->n_out;
+        double worst = v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2];
+        for (int64_t g = 1; g < p->n_gaps; g++) {
             const double *v = b + p->n_out + 3 * g;
             double n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             if (n2 > worst) worst = n2;
@@ -365,17 +367,26 @@ EXPORT int cosim_exchange(engine_t *e, int64_t k) {
     return run_ops(e, s[0], s[1], k);
 }
 
-/* From the state "exchanged at k0 except pass 3": n times pass 3, the steps, and
- * passes 1-2 of the next exchange, each exchange's outputs copied to a row of
- * rows (n, n_outputs). Returns the number of rows written; on an error fewer,
- * with the error in the engine. */
+/* Pass 3 of the exchange at master step k (inputs of the participants without feedthrough). */
+EXPORT int cosim_inputs(engine_t *e, int64_t k) {
+    const int64_t *s = e->sections + 4 * (k % e->hyperperiod);
+    return run_ops(e, s[1], s[2], k);
+}
+
+/* From the state "exchange at k0 complete" (passes 1-3), n master steps: the steps at k, then the
+ * exchange at k + 1, whose outputs are copied to a row of rows (n - 1, n_outputs) once its pass 3
+ * has run, as the Python loop shows them to observers. The last exchange, at k0 + n, stops after
+ * passes 1-2: Python has work before its pass 3 (cosim_inputs). Returns n, or on an error the
+ * number of rows written (the error in the engine). */
 EXPORT int64_t cosim_run(engine_t *e, int64_t k0, int64_t n, double *rows) {
     for (int64_t j = 0; j < n; j++) {
         int64_t k = k0 + j;
         const int64_t *s = e->sections + 4 * (k % e->hyperperiod);
-        if (run_ops(e, s[1], s[3], k) != E_OK) return j;
+        if (run_ops(e, s[2], s[3], k) != E_OK) return j;
         const int64_t *s1 = e->sections + 4 * ((k + 1) % e->hyperperiod);
         if (run_ops(e, s1[0], s1[1], k + 1) != E_OK) return j;
+        if (j == n - 1) break;
+        if (run_ops(e, s1[1], s1[2], k + 1) != E_OK) return j;
         memcpy(rows + j * e->n_outputs, e->outputs, sizeof(double) * (size_t)e->n_outputs);
     }
     return n;

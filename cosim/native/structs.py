@@ -73,16 +73,23 @@ def declare(lib) -> None:
                              f"its Python mirror {c.sizeof(struct)}: kernel.c and structs.py disagree")
     lib.cosim_exchange.argtypes = [c.POINTER(Engine), c.c_int64]
     lib.cosim_exchange.restype = c.c_int
+    lib.cosim_inputs.argtypes = [c.POINTER(Engine), c.c_int64]
+    lib.cosim_inputs.restype = c.c_int
     lib.cosim_run.argtypes = [c.POINTER(Engine), c.c_int64, c.c_int64, c.c_void_p]
     lib.cosim_run.restype = c.c_int64
 
 
 def dptr(array) -> "c._Pointer":
     """A double* to a C-contiguous float64 numpy array (the caller keeps the array alive)."""
-    assert array.dtype.kind == "f" and array.itemsize == 8 and array.flags.c_contiguous
+    if not (array.dtype == "float64" and array.flags.c_contiguous):
+        raise TypeError(f"the kernel needs a C-contiguous float64 array, got {array.dtype} "
+                        f"(contiguous: {array.flags.c_contiguous})")
     return array.ctypes.data_as(_d)
 
 
 def i64ptr(array) -> "c._Pointer":
-    assert array.dtype.kind == "i" and array.itemsize == 8 and array.flags.c_contiguous
+    """An int64_t* to a C-contiguous int64 numpy array (the caller keeps the array alive)."""
+    if not (array.dtype == "int64" and array.flags.c_contiguous):
+        raise TypeError(f"the kernel needs a C-contiguous int64 array, got {array.dtype} "
+                        f"(contiguous: {array.flags.c_contiguous})")
     return array.ctypes.data_as(_i64)

@@ -297,12 +297,12 @@ class QuattroPlant(Participant):
         warnings = self._warnings
         # the output map's nonzeros by rows (most of the 57 x nsensordata entries are zero)
         rows, cols = np.nonzero(self._output_map)
-        start = np.searchsorted(rows, np.arange(len(self._output_map) + 1)).astype(np.int64)
+        map_start = np.searchsorted(rows, np.arange(len(self._output_map) + 1)).astype(np.int64)
         cols = cols.astype(np.int64)
         vals = np.ascontiguousarray(self._output_map[rows, cols])
         st = S.Mujoco(m=m._address, d=d._address, step1=functions[0], step2=functions[1],
                       sensordata=S.dptr(self._sensordata), nsens=m.nsensordata, ctrl=S.dptr(self._ctrl_view),
-                      nctrl=m.nu, in_map=S.dptr(self._Pi8), n_in=len(INPUTS), map_start=S.i64ptr(start),
+                      nctrl=m.nu, in_map=S.dptr(self._Pi8), n_in=len(INPUTS), map_start=S.i64ptr(map_start),
                       map_col=S.i64ptr(cols), map_val=S.dptr(vals),
                       n_rows=len(self._buf), n_out=len(OUTPUTS), i_quat=_I_QUAT, i_angle=_I_TILT, i_gap=_I_RESIDUAL,
                       n_gaps=8, work=S.dptr(self._buf), warnings=warnings.__array_interface__["data"][0],
@@ -318,7 +318,9 @@ class QuattroPlant(Participant):
         bind_log()
         st.log_n = self._log_n
         st.t_ns = self._t_ns
-        self._native = st
+
+        def start():        # from here the kernel holds the sample log's count
+            self._native = st
 
         def prepare(t_ns):
             self._t_ns = int(st.t_ns)
@@ -350,8 +352,8 @@ class QuattroPlant(Participant):
             self._fresh, self._out_valid = bool(st.fresh), bool(st.out_valid)
             self._t_ns, self._log_n = int(st.t_ns), int(st.log_n)
             self._native = None
-        return CompiledForm(S.K_MUJOCO, st, prepare=prepare, wakeup=wakeup, error=error, finish=finish,
-                            keep=(start, cols, vals))
+        return CompiledForm(S.K_MUJOCO, st, prepare=prepare, wakeup=wakeup, error=error, start=start,
+                            finish=finish, keep=(map_start, cols, vals))
 
     def keep_samples(self, on: bool = True) -> None:
         """Keep the sensors of every physics step for :meth:`drain_samples` (the recorder asks).

@@ -159,3 +159,124 @@ def test_unconnected_inputs_keep_their_start_values_in_the_kernel():
     assert np.array_equal(results[0], results[1])
     np.testing.assert_allclose(results[1][0, 3:], np.array([3.0, 1.0, 4.0]) / np.sqrt(26))
     np.testing.assert_allclose(results[1][-1, 3:], [0.0, 1.0, 0.0])
+
+
+class _Rows(Observer):
+    """Every exchange as a row, on either engine."""
+
+    def start(self, system, t_ns):
+        self.system, self.t, self.rows = system, [], []
+
+    def sample(self, t_ns, phase):
+        self.t.append(t_ns)
+        self.rows.append(self.system.outputs.copy())
+
+    def sample_block(self, t_ns, phases, block):
+        self.t.extend(int(t) for t in t_ns)
+        self.rows.extend(block.copy())
+
+
+def _engines(make, duration_ns, engines=("python", "compiled")):
+    out = {}
+    for engine in engines:
+        system = make()
+        rows = _Rows()
+        ex = Execution(system, [rows], engine=engine)
+        out[engine] = (ex.run(duration_ns), np.array(rows.t), np.array(rows.rows), system, ex)
+    return out
+
+
+def test_a_participant_refusing_the_kernel_leaves_the_others_as_they_were():
+    """Asking for compiled forms has no side effects: same noise draws and plant log as the Python engine."""
+    import math
+
+    from cosim.master.measurement import DirectionMeasurement
+    from cosim.master.participant import ports
+    from cosim.master.sources import TableSource
+    from cosim.plant import QuattroPlant
+
+    class NoForm(TableSource):
+        def compiled(self):        # e.g. an FMU with a Boolean input
+            return None
+
+    def make():
+        plant = QuattroPlant(substeps=2)
+        meas = DirectionMeasurement(step_ns=1_000_000, kind="white", angle_rad=math.radians(1), seed=5)
+        src = NoForm("cmd", ports("qdot_cmd", "rad/s", 4), [0], [[0.1, -0.1, 0.1, -0.1]], step_ns=1_000_000)
+        return System([plant, meas, src], [f"plant.u[{i},{j}] -> measurement.u[{i},{j}]" for i in range(1, 5)
+                                           for j in range(1, 4)] + [f"cmd.qdot_cmd[{i}] -> plant.qdot_cmd[{i}]"
+                                                                    for i in range(1, 5)])
+    runs = {}
+    for engine in ("python", "auto"):
+        system = make()
+        plant = system.by_name["plant"]
+        plant.keep_samples(True)
+        rows = _Rows()
+        ex = Execution(system, [rows], engine=engine)
+        ex.run(20_000_000)
+        assert ex.engine == "python"
+        runs[engine] = (np.array(rows.rows), plant.drain_samples()[0])
+    assert np.array_equal(runs["python"][0], runs["auto"][0])      # same draws, same plant
+    assert len(runs["auto"][1]) == 41 and np.array_equal(runs["python"][1], runs["auto"][1])
+
+
+def test_an_error_in_pass_3_is_not_observed_on_either_engine():
+    """An FMU without feedthrough takes its inputs in pass 3; one that refuses them stops both engines alike."""
+    import ctypes
+
+    from cosim.fmu import ensure_fmu
+    from cosim.master.fmu import FMUParticipant
+    from cosim.master.participant import Port
+    from cosim.master.sources import TableSource
+
+    proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+
+    class Picky(FMUParticipant):
+        """fmi2SetReal returns fmi2Error for a NaN, as a strict FMU would."""
+
+        def _bind_calls(self):
+            super()._bind_calls()
+            real = proto(ctypes.cast(self._fmu.dll.fmi2SetReal, ctypes.c_void_p).value)
+
+            def set_real(instance, vr, n, values):
+                status = real(instance, vr, n, values)
+                v = ctypes.cast(values, ctypes.POINTER(ctypes.c_double))
+                return 3 if any(v[i] != v[i] for i in range(n)) else status
+            self._picky = proto(set_real)
+            self._set_real = self._picky
+
+        def compiled(self):
+            form = super().compiled()
+            form.state.set_fn = ctypes.cast(self._picky, ctypes.c_void_p).value
+            return form
+
+    def make():
+        fmu = Picky(ensure_fmu(2, quiet=True), "controller", step_ns=1_000_000)
+        fmu.feedthrough = False
+        names = [p.name for p in fmu.inputs]
+        values = np.zeros((2, len(names)))
+        values[:, [i for i, n in enumerate(names) if n.startswith("u") and n.endswith(",3]")]] = 1.0
+        values[1] = np.nan
+        ref = TableSource("ref", [Port(n, "") for n in names], [0, 5_000_000], values, step_ns=1_000_000)
+        return System([ref, fmu], [f"ref.{n} -> controller.{n}" for n in names])
+    out = _engines(make, 20_000_000)
+    (rp, tp, Rp, _, _), (rc, tc, Rc, _, _) = out["python"], out["compiled"]
+    assert rc.faulted and "fmi2SetReal" in rc.stop_reason and "t = 0.005000 s" in rc.stop_reason
+    assert (rp.stop_reason, rp.t_end_ns, rp.steps) == (rc.stop_reason, rc.t_end_ns, rc.steps)
+    assert tc[-1] == 4_000_000 and np.array_equal(tp, tc) and np.array_equal(Rp, Rc)
+
+
+def test_steps_and_time_agree_when_the_next_exchange_fails(tmp_path):
+    """A failure in passes 1-2 counts the steps before it, on both engines."""
+    s = scenario.load(SIM1, ["duration=0.5", "trajectory='line'", "trajectory_time=0.4"])
+
+    def make():
+        system = simulation.build(s, record=False, quiet=True)[0]
+        ref = system.by_name["reference"]
+        ref.values[ref.times_ns >= 123_000_000] = np.nan
+        return system
+    out = _engines(make, s.duration_ns)
+    (rp, tp, Rp, _, _), (rc, tc, Rc, _, _) = out["python"], out["compiled"]
+    assert rc.faulted and (rp.steps, rp.t_end_ns, rp.stop_reason) == (rc.steps, rc.t_end_ns, rc.stop_reason)
+    assert rc.t_end_ns == 123_000_000 and np.array_equal(tp, tc)
+    assert np.allclose(Rp, Rc, rtol=1e-9, atol=1e-9, equal_nan=True)
