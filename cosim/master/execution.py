@@ -48,6 +48,14 @@ class Observer:
 
     ``sample_every_ns`` (optional attribute, set before ``start``): call ``sample``
     only every that much simulated time instead of at every master step.
+
+    On the compiled engine (cosim.master.compiled) an observer either takes the
+    exchanges in blocks, by defining ``sample_block(t_ns, phases, rows)``
+    (``rows`` (n, all outputs), a view valid during the call, in time order;
+    ``live_every_ns`` and ``sample_live(t_ns, phase)`` for what needs the live
+    system, such as the plant's poses), or is called live with ``sample`` at
+    its ``sample_every_ns``. An observer with neither needs every step live and
+    keeps the run on the Python engine.
     """
 
     sample_every_ns: int | None = None
