@@ -1,7 +1,9 @@
 """The fixed-step algorithm: step a System on integer-nanosecond time.
 
 The exchange at each master time follows cosim.master.system (Gauss-Seidel
-ordered by feedthrough). Around it:
+ordered by feedthrough). It runs on one of two engines with the same
+semantics: a loop in Python (``_loop_python``, the reference) or the compiled
+engine (``_loop_compiled``, cosim.master.compiled), chosen per run. Around it:
 
 * observers (the recorder, monitors) are called after the exchange at each
   master time with the time and phase; they only read the output buffers. A
