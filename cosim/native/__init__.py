@@ -40,12 +40,21 @@ _FAILURE: str | None = None
 
 
 def cache_dir() -> Path:
-    """Where built kernels live: $COSIM_NATIVE_CACHE, else the user cache directory."""
+    """Where built kernels live: $COSIM_NATIVE_CACHE, else the user cache directory if it can be
+    written, else a directory of this user's in the system's temporary directory."""
     if os.environ.get("COSIM_NATIVE_CACHE"):
         return Path(os.environ["COSIM_NATIVE_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or (
         os.environ.get("LOCALAPPDATA") if os.name == "nt" else None) or Path.home() / ".cache"
-    return Path(base) / "quattro-cosim" / "native"
+    preferred = Path(base) / "quattro-cosim" / "native"
+    try:
+        preferred.mkdir(parents=True, exist_ok=True)
+        if os.access(preferred, os.W_OK):
+            return preferred
+    except OSError:
+        pass
+    user = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
+    return Path(tempfile.gettempdir()) / f"quattro-cosim-native-{user}"
 
 
 def source_hash() -> str:
