@@ -119,8 +119,8 @@ def run_data(log) -> RunData:
     scenario = log.json_metadata("scenario")
     missing = [k for k in ("goal", "legs") if k not in scenario]
     if missing:
-        raise LogError(f"{log.path} has no scenario metadata with {' and '.join(missing)}; "
-                       "it was not recorded by `cosim run`")
+        raise LogError(f"{log.path} has no scenario metadata with {' and '.join(missing)}; the analyses "
+                       "need the log of a scenario (cosim run SCENARIO.toml), a system file's log has no goal")
     plant = _series(log, "plant", {"q": None, "qdot": None, "tau": None, "P": None, "u": (4, 3)},
                     scalars=("residual", "tilt"))
     if plant is None or len(plant) == 0:
