@@ -170,6 +170,9 @@ class ProcessSink:
     """An McapSink in a child process; same calls, forwarded in order."""
 
     def __init__(self, path: str, chunk_size: int, compression: str, context):
+        # imported here, once per process, so that each forked writer has it (else ~10 ms a run)
+        import foxglove.channels  # noqa: F401
+        import foxglove.mcap  # noqa: F401
         parent, child = context.Pipe()
         self._conn = parent
         self._proc = context.Process(target=_child, args=(child, parent, (path, chunk_size, compression)),
