@@ -19,10 +19,11 @@ state of that exchange, as in the Python loop.
 How the run is cut. From a complete exchange at step k the kernel runs n
 master steps (the steps, then passes 1-3 of the next exchange, whose outputs
 become a row for the observers) and returns after passes 1-2 of the last.
-A segment ends wherever Python has work: a participant's wake-up (the plant's
-reference re-sync every 10 ms), an observer's live time (the divergence
-monitor, the recorder's scene poses), the progress callback, and at most
-every ``MAX_SEGMENT`` steps so that Ctrl-C is seen within a few milliseconds.
+A segment ends wherever Python has work: a participant's wake-up, an
+observer's live time (the recorder's scene poses; not the divergence monitor,
+whose test the kernel makes, see ``CompiledLoop.set_check``), the progress
+callback, and at most every ``MAX_SEGMENT`` steps so that Ctrl-C is seen
+within a few milliseconds.
 At a segment's end the block observers get its exchanges but the last; then
 every participant's ``prepare(t_ns)`` runs (re-sync, random numbers, log
 space), then pass 3 of the last exchange (an error in either is an error of
@@ -149,6 +150,15 @@ class CompiledLoop:
         """Passes 1-2 of the exchange at master step k; RunError from a participant on failure."""
         if self.lib.cosim_exchange(self._ref, k) != S.E_OK:
             raise self.failure()
+
+    def set_check(self, every_steps: int, index, low, high) -> None:
+        """Let the kernel test finiteness and bounds every ``every_steps`` (an observer's compiled_check)."""
+        self._check = (np.ascontiguousarray(index, dtype=np.int64), np.ascontiguousarray(low, dtype=float),
+                       np.ascontiguousarray(high, dtype=float))
+        e = self.engine
+        e.check_stride, e.n_check = int(every_steps), len(self._check[0])
+        e.check_index, e.check_low, e.check_high = (S.i64ptr(self._check[0]) if len(self._check[0]) else None,
+                                                    S.dptr(self._check[1]), S.dptr(self._check[2]))
 
     def inputs(self, k: int) -> None:
         """Pass 3 of the exchange at master step k; RunError from a participant on failure."""

@@ -31,6 +31,7 @@ import numpy as np
 
 from cosim.errors import InputError, RunError
 from cosim.master.compiled import MAX_SEGMENT
+from cosim.native import structs as S
 from cosim.master.system import System
 
 #: engine choices: "auto" runs the compiled engine when the system allows it, else Python
@@ -57,7 +58,10 @@ class Observer:
     ``live_every_ns`` and ``sample_live(t_ns, phase)`` for what needs the live
     system, such as the plant's poses), or is called live with ``sample`` at
     its ``sample_every_ns``. An observer with neither needs every step live and
-    keeps the run on the Python engine.
+    keeps the run on the Python engine. A live observer may also offer
+    ``compiled_check()`` -> (every_ns, index, low, high): the kernel then tests
+    finiteness and those bounds itself and calls ``sample`` only where a test
+    fails or a segment ends (the divergence monitor).
     """
 
     sample_every_ns: int | None = None
@@ -243,10 +247,19 @@ class Execution:
         blocks = [obs for obs in self.observers if callable(getattr(obs, "sample_block", None))]
         # observers called live: each with its stride, in master steps
         live = []
+        checked = None       # one observer whose test the kernel makes (the divergence monitor)
         for obs in self.observers:
             every = getattr(obs, "live_every_ns", None) if obs in blocks else obs.sample_every_ns
             live.append((obs, max(1, int(every) // dt) if every else 0, obs in blocks))
-        strides = [s for _, s, _ in live if s] + ([self.progress_every] if self.progress is not None else [])
+            check = getattr(obs, "compiled_check", None)
+            if checked is None and obs not in blocks and callable(check) and check() is not None:
+                every_ns, index, low, high = check()
+                if every_ns % dt == 0:
+                    loop.set_check(every_ns // dt, index, low, high)
+                    checked = obs
+        # segments end where an observer needs the live system, except where the kernel checks for it
+        strides = ([s for obs, s, _ in live if s and obs is not checked]
+                   + ([self.progress_every] if self.progress is not None else []))
         wakeups = [f.wakeup for f in loop.forms if f.wakeup is not None]
         prepares = [f.prepare for f in loop.forms if f.prepare is not None]
 
@@ -293,6 +306,14 @@ class Execution:
             n = end - k
             done = loop.run(k, n)
             seen = set()
+            if done < n and loop.engine.err_code == S.E_CHECK:
+                # the kernel's check failed at the exchange k + done: its observer, called live
+                # there in its turn, says what failed (and stops the run)
+                deliver(k + 1, loop.rows[:done - 1])
+                k += done
+                self._k, self._t = k, k * dt
+                instant(k, loop.rows[done - 1], seen)
+                continue
             if done < n:
                 # the rows written are complete exchanges; the failure was in the steps at
                 # k + done or in the exchange after them (err_k says which)

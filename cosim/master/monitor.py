@@ -54,6 +54,17 @@ class DivergenceMonitor(Observer):
         self.groups = [(np.array([system.signal(p, o) for o in outs], dtype=np.intp), limit, what)
                        for p, outs, limit, what in self.norm_groups]
 
+    def compiled_check(self):
+        """(every_ns, index (int64), low, high) for the compiled engine to check in C, or None.
+
+        The kernel tests the same conditions as :meth:`sample` at the same times
+        and, when one fails, stops so that :meth:`sample` runs live and says
+        what failed; the norm groups have no compiled form.
+        """
+        if self.groups:
+            return None
+        return self.every_ns, self.index.astype(np.int64), self.low, self.high
+
     def sample(self, t_ns: int, phase: int) -> None:
         out = self.system.outputs
         if not np.all(np.isfinite(out)):

@@ -37,7 +37,7 @@
 enum { K_FMI2 = 1, K_FMI3 = 2, K_MUJOCO = 3, K_DIRECTIONS = 4, K_TABLE = 5 };
 enum { OP_GET = 1, OP_GATHER = 2, OP_SET = 3, OP_STEP = 4 };
 /* error codes (cosim.master.compiled names them) */
-enum { E_OK = 0, E_SET = 1, E_GET = 2, E_STEP = 3, E_TERMINATE = 4, E_WARNING = 5, E_BAD_KIND = 6, E_LOG_FULL = 7, E_GET_INT = 8 };
+enum { E_OK = 0, E_SET = 1, E_GET = 2, E_STEP = 3, E_TERMINATE = 4, E_WARNING = 5, E_BAD_KIND = 6, E_LOG_FULL = 7, E_GET_INT = 8, E_CHECK = 9, E_REACH = 10 };
 
 /* ------------------------------------------------------------------ FMUs */
 typedef int (*fmi2_rw)(void *, const uint32_t *, size_t, double *);
@@ -136,7 +136,81 @@ typedef struct {
     uint8_t *log_done;
     int64_t log_n, log_cap;
     int64_t t_ns;
+    /* the drives' reference re-sync, every resync_ns at set_inputs: the arithmetic of
+     * cosim.plant.drive.ReferenceGenerator.resync, operation for operation */
+    int64_t resync_ns, next_resync_ns;
+    double *act;               /* mjData.act */
+    int64_t act_adr[4];
+    double *pi8;               /* the command projection (= in_map), rewritten at each re-sync */
+    double legs[8];            /* cos, sin of each leg's azimuth */
+    double q0[4];
+    double dr, l1, l2, kk;     /* r_C - r_A, l1, l2, l1^2 - l2^2 */
+    double ref_P[3], ref_act[4], ref_Jp[12];
 } mujoco_t;
+
+static int mujoco_resync(mujoco_t *p) {
+    double d[4];
+    for (int i = 0; i < 4; i++) d[i] = p->act[p->act_adr[i]] - p->ref_act[i];
+    const double *px = p->ref_Jp, *py = p->ref_Jp + 4, *pz = p->ref_Jp + 8;
+    double x0 = p->ref_P[0], y0 = p->ref_P[1], z = p->ref_P[2];
+    x0 += px[0] * d[0] + px[1] * d[1] + px[2] * d[2] + px[3] * d[3];
+    y0 += py[0] * d[0] + py[1] * d[1] + py[2] * d[2] + py[3] * d[3];
+    z += pz[0] * d[0] + pz[1] * d[1] + pz[2] * d[2] + pz[3] * d[3];
+    p->ref_P[0] = x0; p->ref_P[1] = y0; p->ref_P[2] = z;
+    const double l1 = p->l1, l2 = p->l2, dr = p->dr, k = p->kk;
+    double act[4], J[4][3];
+    const double zz = z * z;
+    const double beta = -2.0 * l1 * z;
+    for (int i = 0; i < 4; i++) {
+        const double ce = p->legs[2 * i], se = p->legs[2 * i + 1];
+        double x = x0 * ce + y0 * se + dr;
+        double y = y0 * ce - x0 * se;
+        double alpha = -2.0 * l1 * x;
+        double gamma = x * x + y * y + zz + k;
+        double r2 = alpha * alpha + beta * beta;
+        double disc = r2 - gamma * gamma;
+        if (!(disc >= 0.0)) return E_REACH;
+        double root = sqrt(disc);
+        if (beta < 0.0) root = -root;
+        double cq = (beta * root - gamma * alpha) / r2;
+        double sq = (-gamma * beta - alpha * root) / r2;
+        act[i] = atan2(sq, cq) - p->q0[i];
+        double ux = (x - l1 * cq) / l2;
+        double uz = (z - l1 * sq) / l2;
+        double dinv = 1.0 / (l1 * (uz * cq - ux * sq));
+        double jx = ux * dinv, jy = y / l2 * dinv;
+        J[i][0] = jx * ce - jy * se;
+        J[i][1] = jx * se + jy * ce;
+        J[i][2] = uz * dinv;
+    }
+    double a = 0.0, b = 0.0, c = 0.0, dd = 0.0, e = 0.0, f = 0.0;
+    for (int i = 0; i < 4; i++) {
+        double jx = J[i][0], jy = J[i][1], jz = J[i][2];
+        a += jx * jx; b += jx * jy; c += jx * jz; dd += jy * jy; e += jy * jz; f += jz * jz;
+    }
+    double c00 = dd * f - e * e, c01 = c * e - b * f, c02 = b * e - c * dd;
+    double c11 = a * f - c * c, c12 = b * c - a * e, c22 = a * dd - b * b;
+    double det = a * c00 + b * c01 + c * c02;
+    double *Jp = p->ref_Jp;
+    for (int i = 0; i < 4; i++) {
+        double jx = J[i][0], jy = J[i][1], jz = J[i][2];
+        Jp[i] = (c00 * jx + c01 * jy + c02 * jz) / det;
+        Jp[4 + i] = (c01 * jx + c11 * jy + c12 * jz) / det;
+        Jp[8 + i] = (c02 * jx + c12 * jy + c22 * jz) / det;
+    }
+    for (int i = 0; i < 4; i++) {
+        double jx = J[i][0], jy = J[i][1], jz = J[i][2];
+        for (int col = 0; col < 4; col++) {
+            double v = jx * Jp[col] + jy * Jp[4 + col] + jz * Jp[8 + col];
+            p->pi8[4 * i + col] = v;          /* integral paths */
+            p->pi8[16 + 4 * i + col] = v;     /* velocity paths */
+        }
+        p->act[p->act_adr[i]] = act[i];
+        p->ref_act[i] = act[i];
+    }
+    p->next_resync_ns = p->t_ns + p->resync_ns;
+    return E_OK;
+}
 
 static void mujoco_decode(mujoco_t *p, double *out) {
     const double *s = p->sensordata;
@@ -185,6 +259,10 @@ static int mujoco_get(mujoco_t *p, double *out) {
 }
 
 static int mujoco_set(mujoco_t *p, const double *in) {
+    if (p->resync_ns > 0 && p->t_ns >= p->next_resync_ns) {
+        int rc = mujoco_resync(p);
+        if (rc != E_OK) return rc;
+    }
     for (int64_t r = 0; r < p->nctrl; r++) {
         const double *row = p->in_map + r * p->n_in;
         double acc = 0.0;
@@ -297,7 +375,24 @@ typedef struct {
     const int64_t *pairs;      /* (destination in the input buffer, source in outputs) */
     int32_t err_code, err_part;
     int64_t err_k;
+    /* a divergence check every check_stride steps (0: none), after pass 3: every output finite,
+     * outputs[check_index[j]] within [check_low[j], check_high[j]]; a failure ends the segment
+     * with E_CHECK so Python's monitor can word it */
+    int64_t check_stride;
+    const int64_t *check_index;
+    int64_t n_check;
+    const double *check_low, *check_high;
 } engine_t;
+
+static int check_bad(const engine_t *e) {
+    for (int64_t i = 0; i < e->n_outputs; i++)
+        if (!isfinite(e->outputs[i])) return 1;
+    for (int64_t j = 0; j < e->n_check; j++) {
+        double v = e->outputs[e->check_index[j]];
+        if (v < e->check_low[j] || v > e->check_high[j]) return 1;
+    }
+    return 0;
+}
 
 static int part_get(part_t *p, double *out) {
     switch (p->kind) {
@@ -377,7 +472,7 @@ EXPORT int cosim_inputs(engine_t *e, int64_t k) {
  * exchange at k + 1, whose outputs are copied to a row of rows (n - 1, n_outputs) once its pass 3
  * has run, as the Python loop shows them to observers. The last exchange, at k0 + n, stops after
  * passes 1-2: Python has work before its pass 3 (cosim_inputs). Returns n, or on an error the
- * number of rows written (the error in the engine). */
+ * number of rows written (the error in the engine; E_CHECK: the last row failed the check). */
 EXPORT int64_t cosim_run(engine_t *e, int64_t k0, int64_t n, double *rows) {
     for (int64_t j = 0; j < n; j++) {
         int64_t k = k0 + j;
@@ -388,6 +483,12 @@ EXPORT int64_t cosim_run(engine_t *e, int64_t k0, int64_t n, double *rows) {
         if (j == n - 1) break;
         if (run_ops(e, s1[1], s1[2], k + 1) != E_OK) return j;
         memcpy(rows + j * e->n_outputs, e->outputs, sizeof(double) * (size_t)e->n_outputs);
+        if (e->check_stride && (k + 1) % e->check_stride == 0 && check_bad(e)) {
+            e->err_code = E_CHECK;
+            e->err_part = -1;
+            e->err_k = k + 1;
+            return j + 1;
+        }
     }
     return n;
 }

@@ -5,11 +5,12 @@ import ctypes as c
 
 K_FMI2, K_FMI3, K_MUJOCO, K_DIRECTIONS, K_TABLE = 1, 2, 3, 4, 5
 OP_GET, OP_GATHER, OP_SET, OP_STEP = 1, 2, 3, 4
-E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_WARNING, E_BAD_KIND, E_LOG_FULL, E_GET_INT = range(9)
+E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_WARNING, E_BAD_KIND, E_LOG_FULL, E_GET_INT, E_CHECK, E_REACH = range(11)
 #: what each error code means, for messages
 ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep", E_TERMINATE: "terminate request",
           E_WARNING: "a MuJoCo warning", E_BAD_KIND: "an unknown participant kind", E_LOG_FULL: "a full sample log",
-          E_GET_INT: "getting integer outputs"}
+          E_GET_INT: "getting integer outputs", E_CHECK: "the divergence check",
+          E_REACH: "the drive reference leaving the workspace"}
 
 _d = c.POINTER(c.c_double)
 _i64 = c.POINTER(c.c_int64)
@@ -33,7 +34,11 @@ class Mujoco(c.Structure):
                 ("warning_stride", c.c_int64), ("substeps", c.c_int64), ("physics_step_ns", c.c_int64),
                 ("fresh", c.c_int32), ("out_valid", c.c_int32), ("keep", c.c_int32), ("pad", c.c_int32),
                 ("last_out", _d), ("log_out", _d), ("log_t", _i64), ("log_done", c.c_void_p),
-                ("log_n", c.c_int64), ("log_cap", c.c_int64), ("t_ns", c.c_int64)]
+                ("log_n", c.c_int64), ("log_cap", c.c_int64), ("t_ns", c.c_int64),
+                ("resync_ns", c.c_int64), ("next_resync_ns", c.c_int64), ("act", _d), ("act_adr", c.c_int64 * 4),
+                ("pi8", _d), ("legs", c.c_double * 8), ("q0", c.c_double * 4), ("dr", c.c_double),
+                ("l1", c.c_double), ("l2", c.c_double), ("kk", c.c_double), ("ref_P", c.c_double * 3),
+                ("ref_act", c.c_double * 4), ("ref_Jp", c.c_double * 12)]
 
 
 class Directions(c.Structure):
@@ -58,7 +63,9 @@ class Engine(c.Structure):
     _fields_ = [("parts", c.POINTER(Part)), ("n_parts", c.c_int64), ("ops", c.POINTER(Op)),
                 ("sections", _i64), ("hyperperiod", c.c_int64), ("master_step_ns", c.c_int64),
                 ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64),
-                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64)]
+                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64),
+                ("check_stride", c.c_int64), ("check_index", _i64), ("n_check", c.c_int64),
+                ("check_low", _d), ("check_high", _d)]
 
 
 def declare(lib) -> None:

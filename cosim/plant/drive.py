@@ -83,6 +83,21 @@ class ReferenceGenerator:
         self._act = (0.0,) * 4                    # the references set then (r - q0, rad)
         self._Jp = ((0.0,) * 4,) * 3              # J_inv^+ then, (3, 4) m/rad, row-major
 
+    def constants(self) -> dict:
+        """What resync computes with, besides its state: ``legs`` ((cos, sin) of each leg's azimuth),
+        ``q0`` (rad), ``dr`` = r_C - r_A, ``l1``, ``l2`` (m) and ``k`` = l1^2 - l2^2 (m^2)."""
+        return {"legs": self._legs, "q0": self._q0, "dr": self._dr, "l1": self._l1, "l2": self._l2, "k": self._k}
+
+    def state(self) -> tuple:
+        """(P_ref (3,), the references set at the last resync (4,), J_inv^+ then (3 rows of 4))."""
+        return self.P, self._act, self._Jp
+
+    def restore(self, P, act, Jp) -> None:
+        """Set the state :meth:`state` returns (a compiled twin of resync ran meanwhile)."""
+        self.P = tuple(float(v) for v in P)
+        self._act = tuple(float(v) for v in act)
+        self._Jp = tuple(tuple(float(v) for v in row) for row in Jp)
+
     def resync(self, act_now) -> tuple[list, list]:
         """Re-project the references; ``act_now``: the 4 references MuJoCo integrated (r - q0, rad).
 

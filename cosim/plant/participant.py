@@ -284,9 +284,10 @@ class QuattroPlant(Participant):
         The kernel calls mj_step2/mj_step1 of the MuJoCo library this process
         loaded, on the same mjModel/mjData, and does what :meth:`get_outputs`,
         :meth:`set_inputs` and :meth:`do_step` do with the same maps (the
-        output map of the sensors, the command projection). Python keeps the
-        reference re-sync (``prepare``, every ``drive_resync_s``) and the growth
-        of the sample log. None when libmujoco cannot be found.
+        output map of the sensors, the command projection) and the reference
+        re-sync every ``drive_resync_s`` (ReferenceGenerator.resync, the same
+        operations in C). Python keeps the growth of the sample log. None when
+        libmujoco cannot be found.
         """
         from cosim.master.compiled import MAX_SEGMENT, CompiledForm
         from cosim.native import structs as S
@@ -318,14 +319,22 @@ class QuattroPlant(Participant):
         bind_log()
         st.log_n = self._log_n
         st.t_ns = self._t_ns
+        # the re-sync runs in the kernel, from the reference's state now
+        ref = self._ref.constants()
+        P, act, Jp = self._ref.state()
+        st.resync_ns, st.next_resync_ns = self._resync_ns, self._next_resync_ns
+        st.act, st.pi8 = S.dptr(self._act), S.dptr(self._Pi8)
+        st.act_adr[:] = self._act_adr
+        st.legs[:] = [v for pair in ref["legs"] for v in pair]
+        st.q0[:] = list(ref["q0"])
+        st.dr, st.l1, st.l2, st.kk = ref["dr"], ref["l1"], ref["l2"], ref["k"]
+        st.ref_P[:], st.ref_act[:] = list(P), list(act)
+        st.ref_Jp[:] = [v for row in Jp for v in row]
 
         def start():        # from here the kernel holds the sample log's count
             self._native = st
 
         def prepare(t_ns):
-            self._t_ns = int(st.t_ns)
-            if self._t_ns >= self._next_resync_ns:
-                self._resync()
             if st.keep:    # room for the longest segment's physics steps
                 need = int(st.log_n) + MAX_SEGMENT * self.substeps + 1
                 if need > st.log_cap:
@@ -334,12 +343,11 @@ class QuattroPlant(Participant):
                         self._grow_log()
                     bind_log()
 
-        def wakeup(t_ns):
-            # the first communication point at or after the next re-sync (prepare does one due now)
-            at = self._next_resync_ns if self._next_resync_ns > t_ns else t_ns + self._resync_ns
-            return -(-at // self.step_ns) * self.step_ns
-
         def error(code, t_ns):
+            if code == S.E_REACH:
+                x, y, z = st.ref_P
+                return PlantError(f"the drive reference left the workspace at P_ref = ({x:.4f}, {y:.4f}, "
+                                  f"{z:.4f}) m: the velocity command drove it out of reach")
             if code == S.E_WARNING:
                 try:
                     self._check_warnings(f"in the step from t = {t_ns * 1e-9:.6f} s")
@@ -351,8 +359,10 @@ class QuattroPlant(Participant):
         def finish():
             self._fresh, self._out_valid = bool(st.fresh), bool(st.out_valid)
             self._t_ns, self._log_n = int(st.t_ns), int(st.log_n)
+            self._next_resync_ns = int(st.next_resync_ns)
+            self._ref.restore(st.ref_P, st.ref_act, [st.ref_Jp[4 * r:4 * r + 4] for r in range(3)])
             self._native = None
-        return CompiledForm(S.K_MUJOCO, st, prepare=prepare, wakeup=wakeup, error=error, start=start,
+        return CompiledForm(S.K_MUJOCO, st, prepare=prepare, error=error, start=start,
                             finish=finish, keep=(map_start, cols, vals))
 
     def keep_samples(self, on: bool = True) -> None:
