@@ -25,8 +25,8 @@ whose test the kernel makes, see ``CompiledLoop.set_check``), the progress
 callback, and at most every ``MAX_SEGMENT`` steps so that Ctrl-C is seen
 within a few milliseconds.
 At a segment's end the block observers get its exchanges but the last; then
-every participant's ``prepare(t_ns)`` runs (re-sync, random numbers, log
-space), then pass 3 of the last exchange (an error in either is an error of
+every participant's ``prepare(t_ns)`` runs (random numbers, log space), then
+pass 3 of the last exchange (an error in either is an error of
 that pass 3, as in the Python loop, and the exchange is not observed); then
 every observer sees the last exchange in its turn. So observers see what the
 Python loop shows them, when it shows it, and a run that fails or is stopped
@@ -151,27 +151,41 @@ class CompiledLoop:
         if self.lib.cosim_exchange(self._ref, k) != S.E_OK:
             raise self.failure()
 
-    def set_check(self, every_steps: int, index, low, high) -> None:
-        """Let the kernel test finiteness and bounds every ``every_steps`` (an observer's compiled_check)."""
-        self._check = (np.ascontiguousarray(index, dtype=np.int64), np.ascontiguousarray(low, dtype=float),
-                       np.ascontiguousarray(high, dtype=float))
+    def set_check(self, every_steps: int, index, low, high) -> bool:
+        """Let the kernel test finiteness and bounds every ``every_steps`` (an observer's compiled_check).
+
+        False (and no check) unless the stride is positive and index, low and high are
+        equally long, with indices into the output buffer.
+        """
+        index = np.ascontiguousarray(index, dtype=np.int64)
+        low, high = np.ascontiguousarray(low, dtype=float), np.ascontiguousarray(high, dtype=float)
+        n_out = len(self.system.outputs)
+        if (int(every_steps) < 1 or index.ndim != 1 or low.shape != index.shape or high.shape != index.shape
+                or (len(index) and (index.min() < 0 or index.max() >= n_out))):
+            return False
+        self._check = (index, low, high)
         e = self.engine
         e.check_stride, e.n_check = int(every_steps), len(self._check[0])
         e.check_index, e.check_low, e.check_high = (S.i64ptr(self._check[0]) if len(self._check[0]) else None,
                                                     S.dptr(self._check[1]), S.dptr(self._check[2]))
+        return True
 
     def inputs(self, k: int) -> None:
         """Pass 3 of the exchange at master step k; RunError from a participant on failure."""
         if self.lib.cosim_inputs(self._ref, k) != S.E_OK:
             raise self.failure()
 
-    def run(self, k0: int, n: int) -> int:
-        """n steps from the complete exchange at k0 (cosim_run); n, or the rows written before an error.
+    def run(self, k0: int, n: int) -> tuple[int, bool]:
+        """Up to n steps from the complete exchange at k0 (cosim_run): (m, complete).
 
-        ``self.rows[j]`` is the exchange at k0 + 1 + j for j < n - 1; the one at k0 + n is in
-        the system's output buffer, its pass 3 not yet run.
+        complete: a segment of m steps (m = n, or fewer where the divergence test
+        failed); ``self.rows[j]`` is the exchange at k0 + 1 + j for j < m - 1, the
+        one at k0 + m is in the system's output buffer, its pass 3 not yet run.
+        Otherwise an error stopped it after m rows (:meth:`failure`).
         """
-        return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
+        self.engine.err_code = S.E_OK
+        m = int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
+        return m, m == n or self.engine.err_code == S.E_CHECK
 
     def failure(self) -> Exception:
         e = self.engine

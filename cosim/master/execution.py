@@ -31,7 +31,6 @@ import numpy as np
 
 from cosim.errors import InputError, RunError
 from cosim.master.compiled import MAX_SEGMENT
-from cosim.native import structs as S
 from cosim.master.system import System
 
 #: engine choices: "auto" runs the compiled engine when the system allows it, else Python
@@ -254,8 +253,7 @@ class Execution:
             check = getattr(obs, "compiled_check", None)
             if checked is None and obs not in blocks and callable(check) and check() is not None:
                 every_ns, index, low, high = check()
-                if every_ns % dt == 0:
-                    loop.set_check(every_ns // dt, index, low, high)
+                if every_ns > 0 and every_ns % dt == 0 and loop.set_check(every_ns // dt, index, low, high):
                     checked = obs
         # segments end where an observer needs the live system, except where the kernel checks for it
         strides = ([s for obs, s, _ in live if s and obs is not checked]
@@ -303,27 +301,20 @@ class Execution:
                 at = w(k * dt)
                 if at is not None:
                     end = min(end, max(k + 1, -(-at // dt)))
-            n = end - k
-            done = loop.run(k, n)
+            done, complete = loop.run(k, end - k)
             seen = set()
-            if done < n and loop.engine.err_code == S.E_CHECK:
-                # the kernel's check failed at the exchange k + done: its observer, called live
-                # there in its turn, says what failed (and stops the run)
-                deliver(k + 1, loop.rows[:done - 1])
-                k += done
-                self._k, self._t = k, k * dt
-                instant(k, loop.rows[done - 1], seen)
-                continue
-            if done < n:
+            if not complete:
                 # the rows written are complete exchanges; the failure was in the steps at
                 # k + done or in the exchange after them (err_k says which)
                 deliver(k + 1, loop.rows[:done])
                 self._k = int(loop.engine.err_k)
                 self._t = self._k * dt
                 raise loop.failure()
-            k = end
+            # a segment of `done` steps: it ends early where the kernel's divergence test failed,
+            # and its observer, called live there in its turn, says what failed
+            k += done
             self._k, self._t = k, k * dt
-            deliver(k - n + 1, loop.rows[:n - 1])
+            deliver(k - done + 1, loop.rows[:done - 1])
             if k < n_steps and not self._interrupted:
                 python_turn(k)
             instant(k, outputs.copy(), seen)

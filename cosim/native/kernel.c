@@ -13,9 +13,10 @@
  *                an error drawn beforehand by Python);
  *   TABLE        a zero-order-hold table of rows against time.
  *
- * Python keeps everything that is not arithmetic on every step: building the
- * maps, drawing random numbers, the plant's 10 ms reference re-sync, the
- * observers. The engine returns to Python at the times Python asked for.
+ * The plant's reference re-sync and the divergence monitor's test run here too,
+ * as twins of their Python code. Python keeps the rest: building the maps,
+ * drawing random numbers, the observers. The engine returns to Python at the
+ * times Python asked for, and where the divergence test fails.
  *
  * No headers beyond the C library: MuJoCo's model and data are opaque pointers,
  * FMI types are spelled out (fmi2Real = double, fmi3Boolean = bool, value
@@ -259,7 +260,7 @@ static int mujoco_get(mujoco_t *p, double *out) {
 }
 
 static int mujoco_set(mujoco_t *p, const double *in) {
-    if (p->resync_ns > 0 && p->t_ns >= p->next_resync_ns) {
+    if (p->t_ns >= p->next_resync_ns) {
         int rc = mujoco_resync(p);
         if (rc != E_OK) return rc;
     }
@@ -471,8 +472,9 @@ EXPORT int cosim_inputs(engine_t *e, int64_t k) {
 /* From the state "exchange at k0 complete" (passes 1-3), n master steps: the steps at k, then the
  * exchange at k + 1, whose outputs are copied to a row of rows (n - 1, n_outputs) once its pass 3
  * has run, as the Python loop shows them to observers. The last exchange, at k0 + n, stops after
- * passes 1-2: Python has work before its pass 3 (cosim_inputs). Returns n, or on an error the
- * number of rows written (the error in the engine; E_CHECK: the last row failed the check). */
+ * passes 1-2: Python has work before its pass 3 (cosim_inputs). Returns n; or, with E_CHECK in
+ * the engine, m < n: a segment of m steps, its last exchange failed the divergence test; or on
+ * an error the number of rows written (the error in the engine). */
 EXPORT int64_t cosim_run(engine_t *e, int64_t k0, int64_t n, double *rows) {
     for (int64_t j = 0; j < n; j++) {
         int64_t k = k0 + j;
@@ -481,14 +483,16 @@ EXPORT int64_t cosim_run(engine_t *e, int64_t k0, int64_t n, double *rows) {
         const int64_t *s1 = e->sections + 4 * ((k + 1) % e->hyperperiod);
         if (run_ops(e, s1[0], s1[1], k + 1) != E_OK) return j;
         if (j == n - 1) break;
-        if (run_ops(e, s1[1], s1[2], k + 1) != E_OK) return j;
-        memcpy(rows + j * e->n_outputs, e->outputs, sizeof(double) * (size_t)e->n_outputs);
+        /* the divergence test sees the outputs of passes 1-2 (pass 3 changes none); where it
+         * fails the segment ends here, like any other, so Python runs pass 3 and the observers */
         if (e->check_stride && (k + 1) % e->check_stride == 0 && check_bad(e)) {
             e->err_code = E_CHECK;
             e->err_part = -1;
             e->err_k = k + 1;
             return j + 1;
         }
+        if (run_ops(e, s1[1], s1[2], k + 1) != E_OK) return j;
+        memcpy(rows + j * e->n_outputs, e->outputs, sizeof(double) * (size_t)e->n_outputs);
     }
     return n;
 }

@@ -7,7 +7,7 @@ import pytest
 from cosim import scenario, simulation
 from cosim.errors import InputError
 from cosim.master import Execution, System
-from cosim.master.execution import Observer
+from cosim.master.execution import Observer, StopRun
 from cosim.master.compiled import unsupported
 from cosim.recording.reader import read_log
 from tests.master.fakes import Gain, Integrator
@@ -58,9 +58,9 @@ def test_both_engines_record_the_same_run(tmp_path, overrides):
 
 
 @pytest.mark.parametrize("overrides, reason", [
-    # soft loop closures: the divergence monitor (a live observer, every 10 ms) stops the run
+    # soft loop closures: the divergence monitor (its test made by the kernel, every 10 ms) stops the run
     (["plant.eq_solref=[0.05, 1.0]"], "diverged: loop-closure"),
-    # lambda = 3000 1/s on a 0.4 m step: the drive reference leaves the workspace at a re-sync (Python's turn)
+    # lambda = 3000 1/s on a 0.4 m step: the drive reference leaves the workspace at a re-sync (in pass 3)
     (["lambda=3000"], "fault: the drive reference left the workspace"),
 ], ids=["monitor", "plant-resync"])
 def test_a_failing_run_stops_both_engines_at_the_same_instant_with_the_same_log(tmp_path, overrides, reason):
@@ -280,3 +280,45 @@ def test_steps_and_time_agree_when_the_next_exchange_fails(tmp_path):
     assert rc.faulted and (rp.steps, rp.t_end_ns, rp.stop_reason) == (rc.steps, rc.t_end_ns, rc.stop_reason)
     assert rc.t_end_ns == 123_000_000 and np.array_equal(tp, tc)
     assert np.allclose(Rp, Rc, rtol=1e-9, atol=1e-9, equal_nan=True)
+
+
+def test_a_check_that_fails_without_stopping_the_run_keeps_both_engines_alike():
+    """An observer that only records the monitor's failures: the kernel's test fails again and again."""
+    from cosim.master.monitor import Bound, DivergenceMonitor
+
+    class WarnOnly(DivergenceMonitor):
+        def sample(self, t_ns, phase):
+            try:
+                super().sample(t_ns, phase)
+            except StopRun:
+                self.warned.append(t_ns)
+
+    runs = {}
+    # white noise over more than two blocks of draws (2048 samples): its window must keep sliding
+    s = scenario.load(SIM1, ["duration=2.5", "noise.kind='white'", "noise.angle_deg=0.5", "noise.seed=4"])
+    for engine in ("python", "compiled"):
+        system, observers, manipulators, _, _ = simulation.build(s, record=False, quiet=True)
+        monitor = WarnOnly([Bound("plant", "P.z", -1.0, -0.88, "below z = -0.88 m")], every_ns=10_000_000)
+        monitor.warned = []
+        rows = _Rows()
+        ex = Execution(system, [monitor, rows], manipulators, engine=engine)
+        r = ex.run(s.duration_ns)
+        assert ex.engine == engine and r.completed
+        runs[engine] = (monitor.warned, np.array(rows.t), np.array(rows.rows))
+    (wp, tp, Rp), (wc, tc, Rc) = runs["python"], runs["compiled"]
+    assert len(wp) > 200 and wp == wc
+    assert np.array_equal(tp, tc) and np.allclose(Rp, Rc, rtol=1e-9, atol=1e-9)
+
+
+def test_the_kernel_resyncs_as_often_as_python_even_at_every_exchange():
+    """drive_resync_s below a nanosecond rounds to 0: a re-sync at every exchange on both engines."""
+    out = {}
+    for engine in ("python", "compiled"):
+        s = scenario.load(SIM1, ["duration=0.05", "plant.drive_resync_s=1e-10", f"engine='{engine}'"])
+        system = simulation.build(s, record=False, quiet=True)[0]
+        ex = Execution(system, engine=engine)
+        ex.run(s.duration_ns)
+        plant = system.by_name["plant"]
+        out[engine] = (plant._next_resync_ns, system.outputs.copy())
+    assert out["python"][0] == out["compiled"][0] == 49_000_000
+    assert np.allclose(out["python"][1], out["compiled"][1], rtol=1e-9, atol=1e-9)
