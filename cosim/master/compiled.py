@@ -19,11 +19,10 @@ state of that exchange, as in the Python loop.
 How the run is cut. From a complete exchange at step k the kernel runs n
 master steps (the steps, then passes 1-3 of the next exchange, whose outputs
 become a row for the observers) and returns after passes 1-2 of the last.
-A segment ends wherever Python has work: a participant's wake-up, an
-observer's live time (the recorder's scene poses; not the divergence monitor,
-whose test the kernel makes, see ``CompiledLoop.set_check``), the progress
-callback, and at most every ``MAX_SEGMENT`` steps so that Ctrl-C is seen
-within a few milliseconds.
+A segment ends wherever Python has work: an observer's live time (the
+recorder's scene poses; not the divergence monitor, whose test the kernel
+makes, see ``CompiledLoop.set_check``), the progress callback, and at most
+every ``MAX_SEGMENT`` steps so that Ctrl-C is seen within a few milliseconds.
 At a segment's end the block observers get its exchanges but the last; then
 every participant's ``prepare(t_ns)`` runs (random numbers, log space), then
 pass 3 of the last exchange (an error in either is an error of
@@ -54,7 +53,6 @@ class CompiledForm:
     kind : a cosim.native.structs K_* code
     state : the ctypes structure of that kind (its arrays kept alive by the participant)
     prepare : t_ns -> None, Python's work before pass 3 of the exchange at t_ns (a segment's start)
-    wakeup : t_ns -> next time > t_ns at which ``prepare`` must run, or None
     error : (code, t_ns) -> the exception for a kernel error code (S.E_*)
     start : () -> None, run once when the kernel takes the participant over (not when another
         participant's refusal sends the run to the Python engine: forms are made without side effects)
@@ -64,7 +62,6 @@ class CompiledForm:
     kind: int
     state: ctypes.Structure
     prepare: Callable[[int], None] | None = None
-    wakeup: Callable[[int], int | None] | None = None
     error: Callable[[int, int], Exception] | None = None
     start: Callable[[], None] | None = None
     finish: Callable[[], None] | None = None
@@ -95,9 +92,11 @@ _HOT = ("set_inputs", "get_outputs", "do_step", "initialize")
 class CompiledLoop:
     """The kernel's engine structure for one initialised system.
 
-    Raises NativeUnavailable when the kernel cannot be loaded, and returns
-    ``None`` from :meth:`build` when a participant declines (its reason in
-    ``why``).
+    Parameters
+    ----------
+    lib : the loaded kernel (cosim.native.load)
+    system : System, its participants initialised
+    forms : the participants' CompiledForms, in participant order (their ``start`` runs here)
     """
 
     def __init__(self, lib, system, forms):

@@ -251,14 +251,14 @@ class Execution:
             every = getattr(obs, "live_every_ns", None) if obs in blocks else obs.sample_every_ns
             live.append((obs, max(1, int(every) // dt) if every else 0, obs in blocks))
             check = getattr(obs, "compiled_check", None)
-            if checked is None and obs not in blocks and callable(check) and check() is not None:
-                every_ns, index, low, high = check()
+            test = check() if checked is None and obs not in blocks and callable(check) else None
+            if test is not None:
+                every_ns, index, low, high = test
                 if every_ns > 0 and every_ns % dt == 0 and loop.set_check(every_ns // dt, index, low, high):
                     checked = obs
         # segments end where an observer needs the live system, except where the kernel checks for it
         strides = ([s for obs, s, _ in live if s and obs is not checked]
                    + ([self.progress_every] if self.progress is not None else []))
-        wakeups = [f.wakeup for f in loop.forms if f.wakeup is not None]
         prepares = [f.prepare for f in loop.forms if f.prepare is not None]
 
         def deliver(k_first, rows):
@@ -297,10 +297,6 @@ class Execution:
             end = min(n_steps, k + MAX_SEGMENT)
             for s in strides:
                 end = min(end, (k // s + 1) * s)
-            for w in wakeups:
-                at = w(k * dt)
-                if at is not None:
-                    end = min(end, max(k + 1, -(-at // dt)))
             done, complete = loop.run(k, end - k)
             seen = set()
             if not complete:

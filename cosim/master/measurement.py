@@ -169,8 +169,8 @@ class DirectionMeasurement(Participant):
         def finish():
             self._k = int(st.k)
             if kind == 2 and st.k % _BLOCK:
-                start = (st.k // _BLOCK) * _BLOCK - st.base
-                self._block = keep[0][start:start + _BLOCK].copy()
+                first = (st.k // _BLOCK) * _BLOCK - st.base     # the current block's row in the window
+                self._block = keep[0][first:first + _BLOCK].copy()
         return CompiledForm(S.K_DIRECTIONS, st, prepare=prepare, start=start, finish=finish, keep=tuple(keep))
 
     def describe(self) -> dict:

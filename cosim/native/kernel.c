@@ -61,7 +61,7 @@ typedef struct {
     const uint32_t *vr_out_int;
     int64_t n_out_int;
     int32_t *out_int;
-    bool flags[4];        /* fmi3DoStep: eventHandlingNeeded, terminateSimulation, earlyReturn */
+    bool flags[3];        /* fmi3DoStep: eventHandlingNeeded, terminateSimulation, earlyReturn */
     double last_time;
     int64_t t_ns;
 } fmu_t;

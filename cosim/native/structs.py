@@ -21,7 +21,7 @@ class Fmu(c.Structure):
                 ("set_fn", c.c_void_p), ("get_fn", c.c_void_p), ("step_fn", c.c_void_p),
                 ("vr_in", c.c_void_p), ("n_in", c.c_int64), ("vr_out", c.c_void_p), ("n_out", c.c_int64),
                 ("out", _d), ("get_int_fn", c.c_void_p), ("vr_out_int", c.c_void_p), ("n_out_int", c.c_int64),
-                ("out_int", c.c_void_p), ("flags", c.c_bool * 4), ("last_time", c.c_double), ("t_ns", c.c_int64)]
+                ("out_int", c.c_void_p), ("flags", c.c_bool * 3), ("last_time", c.c_double), ("t_ns", c.c_int64)]
 
 
 class Mujoco(c.Structure):
