@@ -45,13 +45,8 @@ def _run(args) -> int:
         print(f"final position  ({mm(P[0])}, {mm(P[1])}, {mm(P[2])}) mm")
         print(f"final error     {mm(summary.final_error_m)} mm from the goal "
               f"({'converged' if summary.converged else 'not converged'})")
-        print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
-        print(f"log             {summary.log or '(not recorded)'}")
-        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
-              f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
-    if summary.stop_reason == "interrupted":
-        return 130
-    return summary.exit_status
+        _print_outcome(summary)
+    return _status(summary)
 
 
 def _run_system(args, overrides) -> int:
@@ -61,18 +56,25 @@ def _run_system(args, overrides) -> int:
         print_json(summary.as_json())
     else:
         print(f"system          {summary.system} ({', '.join(summary.participants)})")
-        print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
-        print(f"log             {summary.log or '(not recorded)'}")
-        print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
-              f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
+        _print_outcome(summary)
         print("final outputs (SI units; all of them with --json):")
         for name, values in summary.final_outputs.items():
             shown = ", ".join(f"{k} = {v:.6g}" for k, v in list(values.items())[:6])
             more = f", ... ({len(values)} in all)" if len(values) > 6 else ""
             print(f"  {name}: {shown}{more}")
-    if summary.stop_reason == "interrupted":
-        return 130
-    return summary.exit_status
+    return _status(summary)
+
+
+def _print_outcome(summary) -> None:
+    """How a run ended (cosim.simulation.RunOutcome), scenario or system file alike."""
+    print(f"stop reason     {summary.stop_reason} at t = {summary.sim_time_s:.3f} s")
+    print(f"log             {summary.log or '(not recorded)'}")
+    print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
+          f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
+
+
+def _status(summary) -> int:
+    return 130 if summary.stop_reason == "interrupted" else summary.exit_status
 
 
 def _progress_bar(total_s: float, enabled: bool):

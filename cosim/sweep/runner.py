@@ -28,6 +28,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -180,31 +182,14 @@ def _warm_up() -> dict:
 
 
 @contextlib.contextmanager
-def _sigint_ignored():
-    import signal
-    import threading
+def _on_sigint(handler):
+    """SIGINT handled by ``handler`` (a function or signal.SIG_IGN) while inside; in the main thread only."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = signal.signal(signal.SIGINT, handler)
     try:
         yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-@contextlib.contextmanager
-def _sigint_flag():
-    """A threading.Event set by SIGINT while inside (in the main thread; elsewhere never set)."""
-    import signal
-    import threading
-    flag = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: flag.set())
-    try:
-        yield flag
     finally:
         signal.signal(signal.SIGINT, previous)
 
@@ -246,7 +231,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None):
         # shutdown can log a harmless heartbeat race as an error
         # the workers are started ignoring SIGINT (inherited through exec): a Ctrl-C at the terminal
         # reaches the whole process group, and only this process should act on it (a partial table)
-        with _sigint_ignored():
+        with _on_sigint(signal.SIG_IGN):
             local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                                  silence_logs=logging.CRITICAL)
             client = Client(local, set_as_default=False)
@@ -329,7 +314,8 @@ def _submit_all(client, info, points, log_dir, progress, band) -> SweepRun:
     interrupted = False
     # Ctrl-C sets a flag read between waits: a KeyboardInterrupt raised inside Dask's client code can
     # leave its locks broken (measured: "cannot release un-acquired lock"), so none is let in there
-    with _sigint_flag() as stop:
+    stop = threading.Event()
+    with _on_sigint(lambda signum, frame: stop.set()):
         try:
             results = as_completed(list(futures), loop=client.loop)
             while not results.is_empty() and not stop.is_set():
