@@ -81,8 +81,8 @@ def _rss_child(duration_s: float, out: Path) -> float:
 
 
 def run(quick: bool = False) -> dict:
-    from cosim.fmu import ensure_fmu
-    ensure_fmu(2, quiet=True)
+    from cosim.models import ensure_fmu
+    ensure_fmu("quattro_vs", 2, quiet=True)
     reps = 3 if quick else 7
     sim_s = 1.0 if quick else 2.0
     out: dict = {}

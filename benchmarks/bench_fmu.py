@@ -42,13 +42,16 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 from benchmarks._timing import interleaved, summary
-from cosim.fmu import ensure_fmu
-from cosim.fmu.description import VARIABLES, variable
+from cosim.models import ensure_fmu
+from cosim.models.controller import SPEC
+
+VARIABLES = SPEC.variables(2)
+variable = SPEC.variable
 from cosim.kinematics import inverse_kinematics, leg_directions
 
 _T = 1e-3
 _INPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "input"]
-_OUTPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "output" and v.type == "Real"]
+_OUTPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "output" and v.type == "Float64"]
 _STATUS_VR = variable("status").value_reference
 
 
@@ -148,7 +151,7 @@ def run(quick: bool = False) -> dict:
     n = 2000 if quick else 20000
     out = {}
     for version in (2, 3):
-        unzipdir = extract(str(ensure_fmu(version, quiet=True)))
+        unzipdir = extract(str(ensure_fmu("quattro_vs", version, quiet=True)))
         try:
             fns, slaves = _samplers(version, unzipdir, n)
             times = interleaved(fns, reps)
@@ -177,7 +180,7 @@ def _compiled_sample_us(version: int, n: int) -> float:
     from cosim.master import Connection, Execution, System
     from cosim.master.fmu import FMUParticipant
     from cosim.master.sources import TableSource
-    p = FMUParticipant(ensure_fmu(version, quiet=True), "controller", step_ns=1_000_000)
+    p = FMUParticipant(ensure_fmu("quattro_vs", version, quiet=True), "controller", step_ns=1_000_000)
     table = TableSource("inputs", p.inputs, [0], [_inputs()], step_ns=1_000_000)
     system = System([table, p], [Connection("inputs", port.name, "controller", port.name) for port in p.inputs])
     execution = Execution(system, engine="compiled")
@@ -188,7 +191,7 @@ def _compiled_sample_us(version: int, n: int) -> float:
 def _participant_sampler(version: int, n: int):
     """n samples through FMUParticipant, as the master makes them."""
     from cosim.master.fmu import FMUParticipant
-    p = FMUParticipant(ensure_fmu(version, quiet=True), "controller", step_ns=1_000_000)
+    p = FMUParticipant(ensure_fmu("quattro_vs", version, quiet=True), "controller", step_ns=1_000_000)
     p.initialize(0)
     values = np.array(_inputs())
     outputs = np.empty(len(p.outputs))

@@ -42,8 +42,8 @@ def _timed(sw, workers: int) -> tuple[float, float, list[dict]]:
 
 
 def run(quick: bool = False) -> dict:
-    from cosim.fmu import ensure_fmu
-    ensure_fmu(2, quiet=True)
+    from cosim.models import ensure_fmu
+    ensure_fmu("quattro_vs", 2, quiet=True)
     sw = sweep(2.0 if quick else 5.0)
     start1, wall1, figs1 = _timed(sw, 1)
     start2, wall2, figs2 = _timed(sw, 2)

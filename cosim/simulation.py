@@ -110,7 +110,7 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
 
     Returns (system, observers, manipulators, plant, log_path or None).
     """
-    from cosim.fmu import ensure_fmu
+    from cosim.models import ensure_fmu
     from cosim.master.fmu import FMUParticipant
     from cosim.plant import QuattroPlant
 
@@ -122,7 +122,7 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
                                        angle_rad=math.radians(s.noise_angle_deg), seed=s.noise_seed)
     times, rows = reference_table(s)
     reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
-    fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu(s.fmi_version, quiet=quiet)
+    fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu("quattro_vs", s.fmi_version, quiet=quiet)
     if s.engine != "python":
         # build the kernel now if it is not there, so a first run's wall time (and RTF) is the run's;
         # a failure is remembered and reported by the engine choice

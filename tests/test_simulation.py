@@ -98,8 +98,8 @@ def test_an_fmu_error_mid_run_stops_with_a_valid_log_and_the_fault_recorded(tmp_
 
 
 def test_bad_fmus_are_bad_input(tmp_path):
-    from cosim.fmu import ensure_fmu
-    fmu = ensure_fmu(2, quiet=True)
+    from cosim.models import ensure_fmu
+    fmu = ensure_fmu("quattro_vs", 2, quiet=True)
     missing = scenario.load(SIM1["13"], [f'controller_fmu="{tmp_path / "nope.fmu"}"'])
     with pytest.raises(BadFMUError, match="does not exist"):
         simulation.build(missing, record=False)
@@ -177,7 +177,7 @@ def test_after_a_hard_kill_everything_sent_is_readable(tmp_path):
 
 def test_generic_system_of_fmi2_and_fmi3_fmus_without_the_plant(tmp_path):
     """Any CS FMUs: both builds side by side, fed the same inputs, recorded."""
-    from cosim.fmu import ensure_fmu
+    from cosim.models import ensure_fmu
     from cosim.master import Connection, Execution, System
     from cosim.master.fmu import FMUParticipant
     from cosim.master.sources import TableSource
@@ -188,7 +188,7 @@ def test_generic_system_of_fmi2_and_fmi3_fmus_without_the_plant(tmp_path):
     row = np.concatenate([leg_directions(P).ravel(), leg_directions(goal).ravel(), inverse_kinematics(P)])
     source = TableSource("source", ports("u", "", (4, 3)) + ports("u_d", "", (4, 3)) + ports("q", "rad", 4),
                          [0], row[None, :], 1_000_000)
-    fmus = [FMUParticipant(ensure_fmu(v, quiet=True), f"fmi{v}", step_ns=1_000_000) for v in (2, 3)]
+    fmus = [FMUParticipant(ensure_fmu("quattro_vs", v, quiet=True), f"fmi{v}", step_ns=1_000_000) for v in (2, 3)]
     conns = [Connection("source", p.name, f.name, p.name) for f in fmus for p in source.outputs]
     system = System([source] + fmus, conns)
     Execution(system, [Recorder(tmp_path / "fmus.mcap")]).run(10_000_000)
@@ -203,8 +203,8 @@ def test_fmu_messages_reach_the_run_even_after_another_fmi2_user_took_the_logger
     # fmpy's FMI 2 logger proxy is process-wide: the last instantiation installs its logger
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
-    from cosim.fmu import ensure_fmu
-    path = ensure_fmu(2, quiet=True)
+    from cosim.models import ensure_fmu
+    path = ensure_fmu("quattro_vs", 2, quiet=True)
     md = read_model_description(str(path))
     other = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="someone else")

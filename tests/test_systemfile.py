@@ -8,7 +8,7 @@ import pytest
 
 from cosim import scenario, simulation, systemfile
 from cosim.errors import BadFMUError, InputError, ScenarioError, WiringError
-from cosim.fmu import ensure_fmu
+from cosim.models import ensure_fmu
 from cosim.recording.reader import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -17,7 +17,7 @@ SYSTEMS = ROOT / "scenarios" / "systems"
 
 @pytest.fixture(scope="module", autouse=True)
 def fmus():
-    return {v: ensure_fmu(v, quiet=True) for v in (2, 3)}
+    return {v: ensure_fmu("quattro_vs", v, quiet=True) for v in (2, 3)}
 
 
 def test_two_fmus_without_the_plant_run_and_are_recorded(tmp_path):

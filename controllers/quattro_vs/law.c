@@ -13,7 +13,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "quattro_vs_model.h"
+#include "quattro_vs_variables.h"
 
 #define MAX_ROWS (3 * QVS_LEGS)
 

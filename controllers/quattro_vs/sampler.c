@@ -15,36 +15,6 @@
 /* |t| above this (s) would overflow int64 nanoseconds */
 #define MAX_SECONDS 9.0e9
 
-static const double (*in_u(const double *in))[3]
-{
-    return (const double (*)[3])(in + (QVS_VR_U - QVS_INPUT_FIRST));
-}
-
-static const double (*in_u_d(const double *in))[3]
-{
-    return (const double (*)[3])(in + (QVS_VR_U_D - QVS_INPUT_FIRST));
-}
-
-static const double *in_q(const double *in)
-{
-    return in + (QVS_VR_Q - QVS_INPUT_FIRST);
-}
-
-static void pack(const qvs_result *r, qvs_output *out)
-{
-    double *y = out->y;
-    for (int i = 0; i < QVS_LEGS; i++) {
-        y[QVS_VR_QDOT_CMD - QVS_OUTPUT_FIRST + i] = r->qdot_cmd[i];
-        y[QVS_VR_E_NORM - QVS_OUTPUT_FIRST + i] = r->e_norm[i];
-        for (int a = 0; a < 3; a++)
-            y[QVS_VR_E - QVS_OUTPUT_FIRST + 3 * i + a] = r->e[i][a];
-    }
-    for (int a = 0; a < 3; a++)
-        y[QVS_VR_TAU_P - QVS_OUTPUT_FIRST + a] = r->tau_p[a];
-    y[QVS_VR_SIGMA_MIN - QVS_OUTPUT_FIRST] = r->sigma_min;
-    out->status = r->status;
-}
-
 static int64_t floor_div(int64_t a, int64_t b)
 {
     int64_t q = a / b;
@@ -146,13 +116,14 @@ double qvs_sampler_time(const qvs_sampler *s)
 }
 
 /* The result for the current inputs, computed once per input version. */
-static int compute(qvs_sampler *s, const double *in, int64_t at_ns, char *msg, size_t msg_size)
+static int compute(qvs_sampler *s, const quattro_vs_values *in, int64_t at_ns, char *msg, size_t msg_size)
 {
     if (s->has_last && s->last_version == s->inputs_version)
         return QVS_SAMPLER_OK;
     char reason[256];
     qvs_result r;
-    if (qvs_law(&s->law, in_u(in), in_u_d(in), in_q(in), &r, reason, sizeof reason) == QVS_STATUS_INVALID) {
+    if (qvs_law(&s->law, (const double (*)[3])in->u, (const double (*)[3])in->u_d, in->q, &r, reason,
+                sizeof reason) == QVS_STATUS_INVALID) {
         /* FMI: after an error the run stops here; the outputs keep the last valid values */
         s->now_ns = at_ns;
         s->has_pending = false;
@@ -161,7 +132,7 @@ static int compute(qvs_sampler *s, const double *in, int64_t at_ns, char *msg, s
                                 "valid values", seconds(at_ns), reason);
         return QVS_SAMPLER_FAILED;
     }
-    pack(&r, &s->last);
+    s->last = r;
     s->last_version = s->inputs_version;
     s->has_last = true;
     return QVS_SAMPLER_OK;
@@ -178,7 +149,7 @@ static void publish(qvs_sampler *s, int64_t sampled_ns)
     }
 }
 
-static int sample_now(qvs_sampler *s, const double *in, char *msg, size_t msg_size)
+static int sample_now(qvs_sampler *s, const quattro_vs_values *in, char *msg, size_t msg_size)
 {
     s->sampled_now = true;
     int rc = compute(s, in, s->now_ns, msg, msg_size);
@@ -187,14 +158,14 @@ static int sample_now(qvs_sampler *s, const double *in, char *msg, size_t msg_si
     return rc;
 }
 
-int qvs_sampler_before_read(qvs_sampler *s, const double *in, char *msg, size_t msg_size)
+int qvs_sampler_before_read(qvs_sampler *s, const quattro_vs_values *in, char *msg, size_t msg_size)
 {
     if (!s->inputs_set_now || s->sampled_now || !is_sample_instant(s, s->now_ns))
         return QVS_SAMPLER_OK;
     return sample_now(s, in, msg, msg_size);
 }
 
-int qvs_sampler_step(qvs_sampler *s, double t, double h, const double *in, char *msg, size_t msg_size)
+int qvs_sampler_step(qvs_sampler *s, double t, double h, const quattro_vs_values *in, char *msg, size_t msg_size)
 {
     int64_t t_ns, end_ns;
     const double grid = seconds(s->grid_ns);

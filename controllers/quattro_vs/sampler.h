@@ -18,12 +18,10 @@
 #include <stdint.h>
 
 #include "law.h"
-#include "quattro_vs_model.h"
+#include "quattro_vs_variables.h"
 
-typedef struct {
-    double y[QVS_N_OUTPUT];   /* Float64 outputs, in value-reference order from QVS_OUTPUT_FIRST */
-    int status;
-} qvs_output;
+/* what the outputs show: a result of the law, or zeros and status 0 before the first one */
+typedef qvs_result qvs_output;
 
 enum {
     QVS_SAMPLER_OK = 0,
@@ -57,11 +55,11 @@ int qvs_sampler_configure(qvs_sampler *s, const qvs_params *law, double period, 
 /* The inputs were just set (at the current time). */
 void qvs_sampler_inputs_changed(qvs_sampler *s);
 
-/* Outputs are about to be read: take the sample now if it is due. inputs: QVS_N_INPUT values. */
-int qvs_sampler_before_read(qvs_sampler *s, const double *inputs, char *msg, size_t msg_size);
+/* Outputs are about to be read: take the sample now if it is due, with the FMU's current inputs. */
+int qvs_sampler_before_read(qvs_sampler *s, const quattro_vs_values *in, char *msg, size_t msg_size);
 
 /* Advance from t by h (s), processing every sample and output change in (t, t + h]. */
-int qvs_sampler_step(qvs_sampler *s, double t, double h, const double *inputs, char *msg, size_t msg_size);
+int qvs_sampler_step(qvs_sampler *s, double t, double h, const quattro_vs_values *in, char *msg, size_t msg_size);
 
 /* The clock (s). */
 double qvs_sampler_time(const qvs_sampler *s);

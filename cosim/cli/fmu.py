@@ -1,24 +1,27 @@
-"""Verbs on the controller FMU: fmu build, fmu info, fmu validate."""
+"""Verbs on FMUs: fmu build (the project's), fmu info and fmu validate (any)."""
 from __future__ import annotations
 
 from cosim.cli._common import add_json, print_json, table
 from cosim.fmu import archive
-from cosim.fmu.build import VERSIONS, build_fmus
 
-_FMU_HELP = "a .fmu file (or an extracted FMU directory), or fmi2 / fmi3 for the project's own"
+_FMU_HELP = ("a .fmu file (or an extracted FMU directory), or a project FMU by name "
+             "(quattro_vs, quattro_mujoco, leg_directions; add _fmi3 for FMI 3.0)")
 
 
 def register(subparsers) -> None:
-    fmu = subparsers.add_parser("fmu", help="build, inspect and validate the controller FMU",
-                                description="The controller FMU (docs/controller-fmu.md): build it from "
-                                            "controllers/quattro_vs/, list an FMU's variables, validate FMUs.")
+    fmu = subparsers.add_parser("fmu", help="build the project's FMUs, inspect and validate any FMU",
+                                description="The project's FMUs (the controller, the MuJoCo plant, the "
+                                            "measurement; docs/controller-fmu.md, docs/plant.md): build them, "
+                                            "list an FMU's variables, validate FMUs.")
     actions = fmu.add_subparsers(dest="action", metavar="ACTION")
     actions.required = True
 
-    p = actions.add_parser("build", help="build fmus/quattro_vs_fmi2.fmu and/or fmus/quattro_vs_fmi3.fmu",
-                           description="Compile the controller FMU(s) from controllers/quattro_vs/ with fmpy "
-                                       "and cmake (needs a C compiler), whether or not they are up to date.")
+    p = actions.add_parser("build", help="build the project's FMUs into fmus/",
+                           description="Compile the project's FMUs with fmpy and cmake (needs a C compiler), "
+                                       "whether or not they are up to date.")
     p.add_argument("--fmi", choices=["2", "3", "all"], default="all", help="FMI version to build (default: all)")
+    p.add_argument("--model", action="append", metavar="NAME",
+                   help="a model to build (quattro_vs, quattro_mujoco, leg_directions; repeatable; default: all)")
     add_json(p)
     p.set_defaults(handler=_build)
 
@@ -32,14 +35,16 @@ def register(subparsers) -> None:
     p = actions.add_parser("validate", help="check FMUs with fmpy's validator",
                            description="Validate FMUs (XML schema, variable names, model structure, units) "
                                        "with fmpy. Exit status 1 if any has a problem.")
-    p.add_argument("fmus", metavar="FMU", nargs="*", help=f"{_FMU_HELP} (default: both project FMUs)")
+    p.add_argument("fmus", metavar="FMU", nargs="*", help=f"{_FMU_HELP} (default: every project FMU)")
     add_json(p)
     p.set_defaults(handler=_validate)
 
 
 def _build(args) -> int:
-    versions = VERSIONS if args.fmi == "all" else (int(args.fmi),)
-    paths = build_fmus(versions)
+    from cosim.models import build_fmus, model
+    versions = (2, 3) if args.fmi == "all" else (int(args.fmi),)
+    names = [model(n).name for n in args.model] if args.model else None   # every name checked first
+    paths = build_fmus(names, versions)
     if args.json:
         print_json({"fmus": [str(p) for p in paths]})
     else:
@@ -70,7 +75,7 @@ def _start(value) -> str:
 
 
 def _validate(args) -> int:
-    specs = args.fmus or list(archive.PROJECT_FMUS)
+    specs = args.fmus or archive.project_names()
     paths = [archive.resolve(spec) for spec in specs]   # every name checked before any work
     report = {str(path): archive.validate(path) for path in paths}
     if args.json:

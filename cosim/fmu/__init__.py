@@ -1,13 +1,9 @@
-"""The controller FMU: its variable table, its build, and reading FMU files.
+"""Reading FMU files: find one, list its variables, validate it (cosim.fmu.archive).
 
-    from cosim.fmu import ensure_fmu
-    path = ensure_fmu(3)          # fmus/quattro_vs_fmi3.fmu, rebuilt if its sources changed
-
-The C sources are in controllers/quattro_vs/; docs/controller-fmu.md describes
-the variables and the discrete-time semantics.
+Works on any FMI 2.0 / 3.0 FMU, not only the project's; the project's own FMUs
+are built by cosim.models and can be named by model (``quattro_vs``,
+``quattro_mujoco_fmi3``).
 """
-from cosim.fmu.build import build_fmu, build_fmus, ensure_fmu, fmu_path
-from cosim.fmu.description import INSTANTIATION_TOKEN, MODEL_IDENTIFIER, VARIABLES, Variable
+from cosim.fmu.archive import info, resolve, validate
 
-__all__ = ["INSTANTIATION_TOKEN", "MODEL_IDENTIFIER", "VARIABLES", "Variable", "build_fmu", "build_fmus",
-           "ensure_fmu", "fmu_path"]
+__all__ = ["info", "resolve", "validate"]

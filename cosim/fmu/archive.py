@@ -1,8 +1,9 @@
 """Reading FMU files: find one, list its variables, validate it.
 
 Works on any FMI 2.0 / 3.0 FMU (a .fmu archive or an extracted directory),
-not only the project's own; ``fmi2`` and ``fmi3`` name the project's FMUs,
-built on demand.
+not only the project's own; a model name (``quattro_vs``, ``quattro_mujoco``,
+``leg_directions``), optionally with ``_fmi2`` or ``_fmi3``, names one of the
+project's FMUs, built on demand (FMI 2.0 unless the name says 3).
 """
 from __future__ import annotations
 
@@ -13,20 +14,34 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim.errors import InputError
-from cosim.fmu.build import ensure_fmu
 
-PROJECT_FMUS = {"fmi2": 2, "fmi3": 3}
+
+def project_fmu(spec: str) -> tuple[str, int] | None:
+    """(model, FMI version) if ``spec`` names one of the project's FMUs ("quattro_mujoco_fmi3"), else None."""
+    from cosim.models import MODELS
+    name, version = str(spec), 2
+    for v in (2, 3):
+        if name.endswith(f"_fmi{v}"):
+            name, version = name[:-5], v
+    return (name, version) if name in MODELS else None
+
+
+def project_names() -> list[str]:
+    from cosim.models import MODELS
+    return [f"{name}_fmi{v}" for name in MODELS for v in (2, 3)]
 
 
 def resolve(spec: str | Path) -> Path:
-    """The FMU a user names: a path to a .fmu (or an extracted FMU directory), or ``fmi2`` / ``fmi3``.
+    """The FMU a user names: a path to a .fmu (or an extracted FMU directory), or a project model's name.
 
     Raises InputError for a missing file or one that is not an FMU.
     """
-    if str(spec) in PROJECT_FMUS:
-        return ensure_fmu(PROJECT_FMUS[str(spec)])
+    named = project_fmu(str(spec))
+    if named is not None and not Path(spec).exists():
+        from cosim.models import ensure_fmu
+        return ensure_fmu(*named)
     path = Path(spec)
-    hint = "give a .fmu file, or fmi2 / fmi3 for the project's FMUs"
+    hint = f"give a .fmu file, or one of the project's: {', '.join(project_names())}"
     if path.is_dir():
         if not (path / "modelDescription.xml").is_file():
             raise InputError(f"{spec}: a directory without modelDescription.xml is not an extracted FMU; {hint}")

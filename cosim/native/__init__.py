@@ -76,7 +76,7 @@ def build(quiet: bool = False) -> Path:
     Raises NativeUnavailable with one line (the first compiler or cmake error)
     when cmake or the compiler is missing or fails.
     """
-    from cosim.fmu.build import first_error, tool_path
+    from cosim.models.build import first_error, tool_path
     target = library_path()
     if target.is_file():
         return target

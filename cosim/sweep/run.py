@@ -94,9 +94,9 @@ def write_report(sweep, table, outdir: Path, *, cluster=None, run_s=None) -> lis
 
 def _ensure_fmus(sweep) -> None:
     """Build the project's FMUs and the compiled engine once, here, rather than racing in every worker."""
-    from cosim.fmu import ensure_fmu
+    from cosim.models import ensure_fmu
     from cosim.native import available
     for version in sorted({p.scenario.fmi_version for p in sweep.points if not p.scenario.controller_fmu}):
-        ensure_fmu(version, quiet=True)
+        ensure_fmu("quattro_vs", version, quiet=True)
     if any(p.scenario.engine != "python" for p in sweep.points):
         available()     # a local cluster's workers then load it from the cache; a failure is theirs to report

@@ -166,7 +166,8 @@ def test_cli_default_output_is_next_to_the_log(logs, capsys):
 
 
 def test_synthetic_ports_are_those_of_the_real_participants():
-    from cosim.fmu.description import VARIABLES
+    from cosim.models.controller import SPEC
+    VARIABLES = SPEC.variables(2)
     from cosim.master.measurement import DirectionMeasurement
     outputs = [(v.name, v.unit or "") for v in VARIABLES if v.causality == "output"]
     assert outputs == [(p.name, p.unit) for p in CONTROLLER_PORTS]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from fmpy import extract
 
-from cosim.fmu import ensure_fmu
+from cosim.models import ensure_fmu
 from cosim.kinematics import inverse_kinematics, leg_directions
 from tests.fmu.harness import Controller
 
@@ -14,7 +14,7 @@ VERSIONS = (2, 3)
 
 @pytest.fixture(scope="session")
 def fmus() -> dict[int, Path]:
-    return {v: ensure_fmu(v) for v in VERSIONS}
+    return {v: ensure_fmu("quattro_vs", v) for v in VERSIONS}
 
 
 @pytest.fixture(scope="session")

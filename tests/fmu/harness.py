@@ -20,10 +20,18 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
-from cosim.fmu.description import VARIABLES, block, variable
+from cosim.models.controller import SPEC
+
+VARIABLES = SPEC.variables(2)
+variable = SPEC.variable
+
+
+def block(name):
+    return [v for v in VARIABLES if v.block.name == name]
+
 
 INPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "input"]
-OUTPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "output" and v.type == "Real"]
+OUTPUT_VRS = [v.value_reference for v in VARIABLES if v.causality == "output" and v.type == "Float64"]
 STATUS_VR = variable("status").value_reference
 OBSERVE_VRS = [v.value_reference for v in block("observe")]
 

@@ -10,10 +10,14 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim.control import law
-from cosim.errors import FMUError
-from cosim.fmu import build, description
-from cosim.fmu.description import START_POSE, VARIABLES, variable
+from cosim.errors import FMUError, InputError
 from cosim.kinematics import DEFAULT_GEOMETRY, inverse_kinematics, leg_directions
+from cosim.models import MODELS, build, ensure_fmu
+from cosim.models.controller import SPEC, START_POSE
+from cosim.models.variables import FMI2_TYPES, source_files
+from tests.fmu.harness import VARIABLES, variable
+
+CONTROLLER = MODELS["quattro_vs"]
 
 
 def test_both_fmus_validate(fmus):
@@ -24,13 +28,12 @@ def test_both_fmus_validate(fmus):
 def test_description_declares_the_table(fmus, version):
     md = read_model_description(str(fmus[version]))
     assert md.fmiVersion == f"{version}.0" and md.variableNamingConvention == "structured"
-    assert md.guid == description.INSTANTIATION_TOKEN
+    assert md.guid == SPEC.token
     assert [v.name for v in md.modelVariables] == [v.name for v in VARIABLES]
-    types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"} if version == 3 else {}
     units = {u.name for u in md.unitDefinitions}
     for got, want in zip(md.modelVariables, VARIABLES):
         assert got.valueReference == want.value_reference
-        assert got.type == types.get(want.type, want.type)
+        assert got.type == (want.type if version == 3 else FMI2_TYPES[want.type])
         assert (got.causality, got.variability, got.unit) == (want.causality, want.variability, want.unit)
         assert got.unit is None or got.unit in units
 
@@ -62,8 +65,8 @@ def test_outputs_depend_on_the_inputs_they_use(fmus, version):
 
 
 def test_header_carries_the_table(unzipped):
-    header = (unzipped[2] / "sources" / description.HEADER_NAME).read_text()
-    assert description.INSTANTIATION_TOKEN in header
+    header = (unzipped[2] / "sources" / SPEC.header_name).read_text()
+    assert SPEC.token in header
     assert f"#define QVS_VR_STATUS {variable('status').value_reference}" in header
     assert f"#define QVS_UNIT_TOL {law.UNIT_TOL!r}" in header
 
@@ -74,7 +77,7 @@ def test_archive_layout(fmus):
         with zipfile.ZipFile(path) as zf:
             names = set(zf.namelist())
         assert f"binaries/{platform}/quattro_vs{fmpy.sharedLibraryExtension}" in names
-        assert {f"sources/{f}" for f in build.source_files(version)} <= names
+        assert {f"sources/{f}" for f in source_files(SPEC, version)} <= names
         other = 3 if version == 2 else 2
         assert f"sources/fmi{other}.c" not in names
         assert ("sources/buildDescription.xml" in names) == (version == 3)
@@ -82,19 +85,19 @@ def test_archive_layout(fmus):
 
 def test_ensure_fmu_leaves_an_up_to_date_fmu_alone(fmus, capsys):
     before = fmus[2].stat().st_mtime_ns
-    assert build.ensure_fmu(2) == fmus[2]
+    assert ensure_fmu("quattro_vs", 2) == fmus[2]
     assert fmus[2].stat().st_mtime_ns == before
     assert capsys.readouterr().err == ""
 
 
 def test_stale_reason(fmus, tmp_path):
-    assert build.stale_reason(2, tmp_path / "none.fmu") == "missing"
-    assert build.stale_reason(2, fmus[2]) is None
+    assert build.stale_reason(CONTROLLER, 2, tmp_path / "none.fmu") == "missing"
+    assert build.stale_reason(CONTROLLER, 2, fmus[2]) is None
     stat = fmus[2].stat()
-    oldest = min(p.stat().st_mtime for p in build.build_inputs())
+    oldest = min(p.stat().st_mtime for p in build.build_inputs(CONTROLLER))
     try:
         os.utime(fmus[2], (oldest - 10, oldest - 10))
-        assert build.stale_reason(2, fmus[2]) == "sources changed"
+        assert build.stale_reason(CONTROLLER, 2, fmus[2]) == "sources changed"
     finally:
         os.utime(fmus[2], ns=(stat.st_atime_ns, stat.st_mtime_ns))
 
@@ -102,13 +105,15 @@ def test_stale_reason(fmus, tmp_path):
 def test_a_missing_compiler_is_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     with pytest.raises(FMUError) as info:
-        build.build_fmu(2, out=tmp_path / "x.fmu", work=tmp_path / "work")
+        build.build(CONTROLLER, 2, out=tmp_path / "x.fmu", work=tmp_path / "work")
     message = str(info.value)
     assert "\n" not in message
     assert "Could not find the compiler" in message and "no-such-cc" in message and "fmi2.log" in message
     assert not (tmp_path / "x.fmu").exists()
 
 
-def test_unknown_version_is_refused():
-    with pytest.raises(ValueError, match="FMI version must be 2 or 3"):
-        build.ensure_fmu(1)
+def test_unknown_version_and_model_are_refused():
+    with pytest.raises(InputError, match="FMI version must be 2 or 3"):
+        ensure_fmu("quattro_vs", 1)
+    with pytest.raises(InputError, match="no FMU model 'nope'; the project's are quattro_vs"):
+        ensure_fmu("nope")

@@ -6,7 +6,7 @@ import zipfile
 import pytest
 
 from cosim.cli import main
-from cosim.fmu.description import VARIABLES
+from tests.fmu.harness import VARIABLES
 
 
 def run(capsys, *argv):
@@ -16,7 +16,7 @@ def run(capsys, *argv):
 
 
 def test_info_lists_every_variable(fmus, capsys):
-    status, out, err = run(capsys, "fmu", "info", "fmi2")
+    status, out, err = run(capsys, "fmu", "info", "quattro_vs")
     assert status == 0 and not err
     for v in VARIABLES:
         assert v.name in out
@@ -34,7 +34,7 @@ def test_info_json(fmus, capsys):
 
 
 def test_validate_the_project_fmus(fmus, capsys):
-    status, out, _ = run(capsys, "fmu", "validate")
+    status, out, _ = run(capsys, "fmu", "validate", "quattro_vs", "quattro_vs_fmi3")
     assert status == 0
     assert out.count(": ok") == 2
 
@@ -74,7 +74,7 @@ def _empty_zip(path):
 def test_build_rebuilds_an_fmu(fmus, capsys, tmp_path):
     before = fmus[3].stat().st_mtime_ns
     keep = shutil.copy2(fmus[3], tmp_path / "before.fmu")
-    status, out, _ = run(capsys, "fmu", "build", "--fmi", "3", "--json")
+    status, out, _ = run(capsys, "fmu", "build", "--model", "quattro_vs", "--fmi", "3", "--json")
     assert status == 0
     assert json.loads(out) == {"fmus": [str(fmus[3])]}
     assert fmus[3].stat().st_mtime_ns > before

@@ -11,7 +11,7 @@ from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageC
 
 from cosim.control import control_law
 from cosim.errors import InputError
-from cosim.fmu.description import variable
+from tests.fmu.harness import variable
 from cosim.kinematics import arm_vectors
 from tests.fmu.conftest import pose_inputs
 from tests.fmu.harness import Controller

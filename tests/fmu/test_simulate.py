@@ -4,7 +4,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from cosim.control import control_law
-from cosim.fmu.description import VARIABLES
+from tests.fmu.harness import VARIABLES
 from tests.fmu.conftest import pose_inputs
 
 T = 1e-3

@@ -224,7 +224,7 @@ def test_an_error_in_pass_3_is_not_observed_on_either_engine():
     """An FMU without feedthrough takes its inputs in pass 3; one that refuses them stops both engines alike."""
     import ctypes
 
-    from cosim.fmu import ensure_fmu
+    from cosim.models import ensure_fmu
     from cosim.master.fmu import FMUParticipant
     from cosim.master.participant import Port
     from cosim.master.sources import TableSource
@@ -251,7 +251,7 @@ def test_an_error_in_pass_3_is_not_observed_on_either_engine():
             return form
 
     def make():
-        fmu = Picky(ensure_fmu(2, quiet=True), "controller", step_ns=1_000_000)
+        fmu = Picky(ensure_fmu("quattro_vs", 2, quiet=True), "controller", step_ns=1_000_000)
         fmu.feedthrough = False
         names = [p.name for p in fmu.inputs]
         values = np.zeros((2, len(names)))

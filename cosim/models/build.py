@@ -1,21 +1,24 @@
-"""Build the controller FMUs from controllers/quattro_vs/ (fmpy + cmake + a C compiler).
+"""Build the project's FMUs (fmpy + cmake + a C compiler), each from one C source for FMI 2.0 and 3.0.
 
-One C source, two FMUs: ``fmus/quattro_vs_fmi2.fmu`` and ``fmus/quattro_vs_fmi3.fmu``.
-For each FMI version the build
+For a model (cosim.models.MODELS) and an FMI version the build
 
-1. assembles a source FMU in ``fmus/build/fmi<v>/``: ``modelDescription.xml``
-   and ``sources/`` (the C files, the generated ``quattro_vs_model.h`` and,
-   for FMI 3, ``buildDescription.xml``), all rendered from
-   :mod:`cosim.fmu.description`;
+1. assembles a source FMU in ``fmus/build/<identifier>/fmi<v>/``: ``modelDescription.xml``,
+   ``sources/`` (fmucore/, the model's C files, the generated ``<identifier>_variables.h``,
+   for FMI 3 ``buildDescription.xml``, and what the model adds, such as MuJoCo's headers)
+   and ``resources/`` (what the model adds, such as the plant's MJCF), all rendered from
+   the model's variable table (cosim.models.variables);
 2. compiles the platform binary into ``binaries/<platform>/`` with
-   :func:`fmpy.build.build_platform_binary` (cmake, in ``fmus/build/fmi<v>.cmake/``,
-   output in ``fmus/build/fmi<v>.log``);
-3. zips the tree to ``fmus/quattro_vs_fmi<v>.fmu`` (written aside, then renamed,
-   so that a reader never sees half an archive).
+   :func:`fmpy.build.build_platform_binary` (cmake, output in ``fmi<v>.log``), and copies
+   in the shared libraries the binary needs (the plant's libmujoco, found relative to the
+   binary);
+3. zips the tree to ``fmus/<identifier>_fmi<v>.fmu`` (written aside, then renamed, so that
+   a reader never sees half an archive).
 
 The build needs only what ``pip install -e .`` installs plus a C compiler:
 cmake comes from the ``cmake`` PyPI package, whose directory is put first on
 the PATH of the build, so an unactivated virtual environment works too.
+An FMU is rebuilt when it is missing or older than any of its inputs
+(:func:`stale_reason`).
 """
 from __future__ import annotations
 
@@ -32,15 +35,12 @@ from pathlib import Path
 import fmpy
 
 from cosim.errors import FMUError, InputError
-from cosim.fmu import description
+from cosim.models import variables as V
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCE_DIR = ROOT / "controllers" / "quattro_vs"
+CORE_DIR = ROOT / "fmucore"
 FMU_DIR = ROOT / "fmus"
 BUILD_DIR = FMU_DIR / "build"
-
-#: the core every FMU compiles, then the wrapper of its FMI version
-_CORE_SOURCES = ("law.c", "sampler.c", "instance.c")
 VERSIONS = (2, 3)
 
 # fmpy's build runs in a child process: its cmake output is captured there, whole, and
@@ -54,15 +54,15 @@ build_platform_binary(args["tree"], build_dir=args["cmake_dir"], all_warnings=Tr
 """
 
 
-def _check_version(fmi_version) -> int:
-    if fmi_version not in VERSIONS:
+def check_version(fmi_version) -> int:
+    if isinstance(fmi_version, bool) or fmi_version not in VERSIONS:
         raise InputError(f"FMI version must be 2 or 3, got {fmi_version!r}")
     return int(fmi_version)
 
 
-def fmu_path(fmi_version: int) -> Path:
-    """Where the project's FMU for an FMI version lives (built or not)."""
-    return FMU_DIR / f"{description.MODEL_IDENTIFIER}_fmi{_check_version(fmi_version)}.fmu"
+def fmu_path(model, fmi_version: int) -> Path:
+    """Where the project's FMU of a model (a cosim.models.Model) lives, built or not."""
+    return FMU_DIR / f"{model.spec.identifier}_fmi{check_version(fmi_version)}.fmu"
 
 
 def _shown(path: Path) -> str:
@@ -72,87 +72,77 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def source_files(fmi_version: int) -> list[str]:
-    """The C files of an FMU, relative to its ``sources/``."""
-    return [*_CORE_SOURCES, f"fmi{_check_version(fmi_version)}.c"]
+def build_inputs(model) -> list[Path]:
+    """Every file whose change makes a model's built FMUs stale: the C sources (the core's and the
+    model's), the Python modules its table and resources come from, and what the model adds."""
+    c_files = sorted(CORE_DIR.glob("*.[ch]")) + sorted((ROOT / model.spec.source_dir).glob("*.[ch]"))
+    modules = [Path(V.__file__), Path(__file__)] + [Path(sys.modules[name].__file__) for name in model.modules
+                                                    if name in sys.modules]
+    return c_files + modules + list(model.extra_inputs())
 
 
-def build_inputs() -> list[Path]:
-    """Every file whose change makes the built FMUs stale.
-
-    The C sources, the variable table and this module, and the two modules the
-    table takes its defaults from (the geometry and the law's constants).
-    """
-    from cosim.control import law
-    from cosim.kinematics import geometry
-    c_files = sorted(SOURCE_DIR.glob("*.[ch]"))
-    return c_files + [Path(description.__file__), Path(__file__), Path(geometry.__file__), Path(law.__file__)]
-
-
-def stale_reason(fmi_version: int, fmu: Path | None = None) -> str | None:
+def stale_reason(model, fmi_version: int, fmu: Path | None = None) -> str | None:
     """Why an FMU needs building ("missing", "sources changed"), or None if it is up to date."""
-    fmu = fmu or fmu_path(fmi_version)
+    fmu = fmu or fmu_path(model, fmi_version)
     if not fmu.is_file():
         return "missing"
     built = fmu.stat().st_mtime
-    if any(p.stat().st_mtime > built for p in build_inputs() if p.exists()):
+    if any(p.stat().st_mtime > built for p in build_inputs(model) if p.exists()):
         return "sources changed"
     return None
 
 
-def ensure_fmu(fmi_version: int, *, quiet: bool = False) -> Path:
-    """The project's FMU for an FMI version, built first if missing or older than its sources.
+def ensure(model, fmi_version: int, *, quiet: bool = False) -> Path:
+    """The FMU of ``model`` for an FMI version, built first if missing or older than its inputs.
 
     Building prints one line to stderr ("building fmus/quattro_vs_fmi2.fmu
     (sources changed)") unless ``quiet``. Safe to call from several processes
     at once: builds are serialized and each re-checks after waiting.
     """
-    path = fmu_path(fmi_version)
-    if not SOURCE_DIR.is_dir():   # an installed copy without the C sources: use what is there
+    path = fmu_path(model, fmi_version)
+    if not (ROOT / model.spec.source_dir).is_dir():   # an installed copy without the C sources
         if path.is_file():
             return path
-        raise FMUError(f"{_shown(path)} is missing and there are no C sources at {SOURCE_DIR} to build it from")
-    if stale_reason(fmi_version, path) is None:
+        raise FMUError(f"{_shown(path)} is missing and there are no C sources at {model.spec.source_dir} "
+                       "to build it from")
+    if stale_reason(model, fmi_version, path) is None:
         return path
     with _build_lock():
-        reason = stale_reason(fmi_version, path)
+        reason = stale_reason(model, fmi_version, path)
         if reason is not None:
             if not quiet:
                 print(f"building {_shown(path)} ({reason})", file=sys.stderr)
-            build_fmu(fmi_version)
+            build(model, fmi_version)
     return path
 
 
-def build_fmus(versions=VERSIONS) -> list[Path]:
-    """Build the project's FMUs unconditionally; returns their paths."""
-    versions = [_check_version(v) for v in versions]
-    with _build_lock():
-        return [build_fmu(v) for v in versions]
-
-
-def build_fmu(fmi_version: int, *, out: Path | None = None, work: Path | None = None) -> Path:
-    """Build one FMU.
+def build(model, fmi_version: int, *, out: Path | None = None, work: Path | None = None) -> Path:
+    """Build one FMU of a model.
 
     Parameters
     ----------
+    model : cosim.models.Model
     fmi_version : 2 or 3
     out : Path, optional
         The .fmu to write (default: :func:`fmu_path`).
     work : Path, optional
-        Directory for the source-FMU tree, the cmake build and its log (default ``fmus/build``).
+        Directory for the source-FMU tree, the cmake build and its log
+        (default ``fmus/build/<identifier>``).
 
     Raises FMUError with one line (the first compiler or cmake error and where
     the full log is) when cmake or the compiler is missing or fails.
     """
-    fmi_version = _check_version(fmi_version)
-    out = Path(out) if out else fmu_path(fmi_version)
-    work = Path(work) if work else BUILD_DIR
-    tree, cmake_dir, log = work / f"fmi{fmi_version}", work / f"fmi{fmi_version}.cmake", work / f"fmi{fmi_version}.log"
+    fmi_version = check_version(fmi_version)
+    spec = model.spec
+    out = Path(out) if out else fmu_path(model, fmi_version)
+    work = Path(work) if work else BUILD_DIR / spec.identifier
+    tree, cmake_dir = work / f"fmi{fmi_version}", work / f"fmi{fmi_version}.cmake"
+    log = work / f"fmi{fmi_version}.log"
     for d in (tree, cmake_dir):
         shutil.rmtree(d, ignore_errors=True)
         d.mkdir(parents=True)
-    _assemble(fmi_version, tree)
-    _compile(fmi_version, tree, cmake_dir, log, out)
+    _assemble(model, fmi_version, tree)
+    _compile(model, fmi_version, tree, cmake_dir, log, out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -162,24 +152,39 @@ def build_fmu(fmi_version: int, *, out: Path | None = None, work: Path | None = 
     return out
 
 
-def _assemble(fmi_version: int, tree: Path) -> None:
-    """The source-FMU layout: modelDescription.xml and sources/."""
-    if not SOURCE_DIR.is_dir():
-        raise FMUError(f"no C sources at {SOURCE_DIR}: build from a checkout of the project")
-    files = source_files(fmi_version)
+def _assemble(model, fmi_version: int, tree: Path) -> None:
+    """The source-FMU layout: modelDescription.xml, sources/ and resources/."""
+    spec = model.spec
+    source_dir = ROOT / spec.source_dir
+    if not source_dir.is_dir() or not CORE_DIR.is_dir():
+        raise FMUError(f"no C sources at {source_dir} or {CORE_DIR}: build from a checkout of the project")
     sources = tree / "sources"
     sources.mkdir()
     wrappers = {f"fmi{v}.c" for v in VERSIONS}
-    for f in sorted(SOURCE_DIR.glob("*.[ch]")):
-        if f.name not in wrappers or f.name in files:   # the other version's wrapper stays out
+    for f in sorted(CORE_DIR.glob("*.[ch]")):
+        if f.name not in wrappers or f.name == f"fmi{fmi_version}.c":   # the other version's wrapper stays out
             shutil.copy2(f, sources / f.name)
+    for f in sorted(source_dir.glob("*.[ch]")):
+        shutil.copy2(f, sources / f.name)
+    files = V.source_files(spec, fmi_version)
     missing = [name for name in files if not (sources / name).is_file()]
     if missing:
-        raise FMUError(f"C source(s) {', '.join(missing)} missing from {_shown(SOURCE_DIR)}")
-    (sources / description.HEADER_NAME).write_text(description.c_header())
-    (tree / "modelDescription.xml").write_text(description.model_description(fmi_version, files))
+        raise FMUError(f"C source(s) {', '.join(missing)} missing from {_shown(source_dir)} or fmucore/")
+    (sources / spec.header_name).write_text(V.c_header(spec, fmi_version))
+    for rel, data in model.extra_sources().items():
+        target = sources / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+    (tree / "modelDescription.xml").write_text(V.model_description(spec, fmi_version))
     if fmi_version == 3:
-        (sources / "buildDescription.xml").write_text(description.build_description(files))
+        (sources / "buildDescription.xml").write_text(V.build_description(spec))
+    resources = model.resources()
+    if resources:
+        (tree / "resources").mkdir()
+        for rel, data in resources.items():
+            target = tree / "resources" / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
 
 
 def tool_path() -> str:
@@ -192,24 +197,34 @@ def tool_path() -> str:
     return os.pathsep.join(dirs + [os.environ.get("PATH", "")])
 
 
-def _compile(fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path) -> None:
+def platform_dir(fmi_version: int) -> str:
+    """The binaries/ folder of this machine for an FMI version."""
+    return fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+
+
+def _compile(model, fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path) -> None:
     path = tool_path()
     if shutil.which("cmake", path=path) is None:
         raise FMUError("cmake not found: install the project with pip (its dependencies include the cmake "
                        "package) or put cmake on the PATH")
     options = {
         "CMAKE_C_STANDARD": "99",
-        # only the fmi* functions leave the library: the core's symbols of an FMI 2 and an
-        # FMI 3 binary loaded in one process must not bind to each other
+        # only the fmi* functions leave the library: the core's symbols of two FMUs loaded in one
+        # process (an FMI 2 and an FMI 3 build, or two models) must not bind to each other
         "CMAKE_C_VISIBILITY_PRESET": "hidden",
     }
+    libraries = ["-lm"]
     if os.name != "nt":
-        options["CMAKE_C_STANDARD_LIBRARIES"] = "-lm"   # cos, sin, sqrt, hypot
         # fmpy's CMakeLists declares a project without LANGUAGES, so CMake would look for a
         # C++ compiler too; the sources are C only, so mark C++ as present and unused (the
         # README promises a machine with a C compiler is enough)
         options["CMAKE_CXX_COMPILER_FORCED:BOOL"] = "TRUE"
         options["CMAKE_CXX_COMPILER:FILEPATH"] = shutil.which("cc") or shutil.which("gcc") or "cc"
+    extra = model.cmake_options()
+    libraries = extra.pop("libraries", []) + libraries
+    if os.name != "nt":
+        options["CMAKE_C_STANDARD_LIBRARIES"] = " ".join(libraries)
+    options.update(extra)
     args = json.dumps({"tree": str(tree), "cmake_dir": str(cmake_dir), "cmake_options": options})
     env = {**os.environ, "PATH": path}
     result = subprocess.run([sys.executable, "-c", _BUILD_SCRIPT, args], capture_output=True, text=True, env=env)
@@ -217,11 +232,13 @@ def _compile(fmi_version: int, tree: Path, cmake_dir: Path, log: Path, out: Path
     if result.returncode != 0:
         raise FMUError(f"building {_shown(out)} failed: {first_error(result.stdout + result.stderr)} "
                        f"(full log: {_shown(log)})")
-    platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
-    binary = tree / "binaries" / platform / (description.MODEL_IDENTIFIER + fmpy.sharedLibraryExtension)
+    bindir = tree / "binaries" / platform_dir(fmi_version)
+    binary = bindir / (model.spec.identifier + fmpy.sharedLibraryExtension)
     if not binary.is_file():
         raise FMUError(f"building {_shown(out)}: cmake succeeded but left no {binary.name} in "
-                       f"binaries/{platform} (full log: {_shown(log)})")
+                       f"binaries/{platform_dir(fmi_version)} (full log: {_shown(log)})")
+    for lib in model.binaries():
+        shutil.copy2(lib, bindir / lib.name)
 
 
 def first_error(text: str, limit: int = 300) -> str:
