@@ -878,22 +878,27 @@ fc_status fc_set_state(fc_instance *x, const char *fn, const void *state)
         fc_error(x, fn, "the FMU state is damaged");
         return FC_ERROR;
     }
+    /* the model restores its own state seeing the state's variables (its parameters, say) */
+    void *mine = x->values;
+    x->values = values;
     fc_status rc = FC_OK;
     size_t priv = (size_t)(end - q);
     if (x->m->load_state)
         rc = x->m->load_state(x, q);
-    else if (priv == x->m->private_size && priv)
+    else if (priv != x->m->private_size) {
+        fc_error(x, fn, "the FMU state is damaged");
+        rc = FC_ERROR;
+    } else if (priv)
         memcpy(x->model, q, priv);
     if (rc > FC_WARNING) {
-        void *mine = x->values;
-        x->values = values;
         free_values(x);
-        x->values = mine;
         free(values);
+        x->values = mine;
         return rc;
     }
+    x->values = mine;
     free_values(x);
-    free(x->values);
+    free(mine);
     x->values = values;
     x->mode = (fc_mode)h.mode;
     x->changed = h.changed;

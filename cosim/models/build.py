@@ -208,7 +208,7 @@ def _compile(model, fmi_version: int, tree: Path, cmake_dir: Path, log: Path, ou
         raise FMUError("cmake not found: install the project with pip (its dependencies include the cmake "
                        "package) or put cmake on the PATH")
     options = {
-        "CMAKE_C_STANDARD": "99",
+        "CMAKE_C_STANDARD": model.spec.c_standard[1:],
         # only the fmi* functions leave the library: the core's symbols of two FMUs loaded in one
         # process (an FMI 2 and an FMI 3 build, or two models) must not bind to each other
         "CMAKE_C_VISIBILITY_PRESET": "hidden",

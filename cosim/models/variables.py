@@ -78,7 +78,7 @@ class Block:
     type: str
     causality: str
     variability: str
-    description: str
+    description: str | Callable
     start: object = None
     shape: tuple[int, ...] = ()
     unit: str | None = None
@@ -111,6 +111,8 @@ class Block:
         return [f"{self.name}[{','.join(str(k + 1) for k in idx)}]" for idx in _indices(self.shape)]
 
     def element_description(self, idx: tuple[int, ...]) -> str:
+        if callable(self.description):
+            return self.description(idx)
         words = {"i": idx[0] + 1 if idx else "", "j": idx[1] + 1 if len(idx) > 1 else "",
                  "axis": _AXES[idx[-1]] if self.shape and self.shape[-1] == 3 else ""}
         return self.description.format(**words)
@@ -225,6 +227,7 @@ class ModelSpec:
     enumerations: dict = field(default_factory=dict)
     constants: tuple[tuple[str, str, str], ...] = ()
     checks_own_steps: bool = False
+    c_standard: str = "C99"
 
     # -- resolved per FMI version ----------------------------------------------------------
     def variables(self, fmi_version: int) -> list[ScalarOrArray]:
@@ -261,7 +264,8 @@ class ModelSpec:
         def stable(b: Block):
             # a callable's repr holds its address: its dependency lists, element by element, do not
             deps = ([sorted(b.depends(idx)) for idx in _indices(b.shape)] if callable(b.depends) else b.depends)
-            return (b.name, b.type, b.causality, b.variability, b.description, repr(b.start), b.shape, b.unit,
+            text = [b.element_description(idx) for idx in _indices(b.shape)]
+            return (b.name, b.type, b.causality, b.variability, text, repr(b.start), b.shape, b.unit,
                     b.initial, deps, b.fmi3_array, b.declared_type, b.field, b.min, b.max)
         text = (repr([stable(b) for b in self.blocks]) + repr(UNITS) + repr(self.enumerations) + self.identifier
                 + repr(self.constants))
@@ -328,7 +332,10 @@ def _head(spec: ModelSpec, root: ET.Element, fmi_version: int) -> None:
 
 def _attributes(v: ScalarOrArray) -> dict:
     b = v.block
-    desc = b.element_description(v.element) if v.element is not None else b.description.format(i="", j="", axis="")
+    if v.element is not None:
+        desc = b.element_description(v.element)
+    else:
+        desc = b.description("") if callable(b.description) else b.description.format(i="", j="", axis="")
     attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": desc,
              "causality": b.causality, "variability": b.variability}
     initial = b.initial_attribute()
@@ -493,7 +500,7 @@ def build_description(spec: ModelSpec) -> str:
     """sources/buildDescription.xml of the FMI 3.0 source FMU."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=spec.identifier)
-    fs = ET.SubElement(bc, "SourceFileSet", language="C99")
+    fs = ET.SubElement(bc, "SourceFileSet", language=spec.c_standard)
     for name in source_files(spec, 3):
         ET.SubElement(fs, "SourceFile", name=name)
     return _xml(root)

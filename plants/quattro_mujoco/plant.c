@@ -1,0 +1,658 @@
+/* plant.c: the MuJoCo Quattro as an fmucore model.
+ *
+ * Instantiation loads resources/quattro.xml (the MjSpec model of
+ * cosim/models/quattro_mjcf.py) and finds its joints, actuators, sensors,
+ * bodies and loop closures by name. Leaving Initialization Mode writes the
+ * parameters into the model (physics options, drive gains, torque limit,
+ * closure softness), assembles the robot at `start` (arms from the
+ * elbow-out inverse kinematics, rods along the leg directions, platform at
+ * `start`), and sets the drives' feed-forward to the static torques that hold
+ * it there without internal force. A doStep runs whole physics steps; before
+ * each, the drives' reference is re-synced when due (drive.h) and the command
+ * projected; after each, MuJoCo's warning counters are checked.
+ *
+ * Timing: MuJoCo computes positions and sensors at the start of mj_step, so
+ * after mj_step they describe the previous instant. Each physics step is
+ * therefore mj_step2 then mj_step1 (mj_step's arithmetic, with the positions
+ * and sensors of the new state computed at once): the outputs at a
+ * communication point are those of that instant, and `tau` is the torque
+ * applied over the step that ended there.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "mujoco_api.h"
+
+#include "drive.h"
+#include "fmucore.h"
+#include "guard.h"
+#include "quattro_mujoco_variables.h"
+
+#define LEGS QMJ_LEGS
+#define RODS (2 * QMJ_LEGS)
+
+typedef struct {
+    mjModel *m;
+    mjData *d;
+    /* addresses in the model, found by name at instantiation */
+    int hinge_qpos[LEGS], ball_qpos[RODS], rod_body[RODS], free_qpos;
+    int act_int[LEGS], act_vel[LEGS], act_state[LEGS], hinge[LEGS], eq[RODS];
+    int s_q, s_qdot, s_tau, s_B, s_end, s_anchor, s_quat;
+    int body[QMJ_N_BODIES];
+    /* the run */
+    long long t_ns, step_ns, resync_ns, next_resync_ns;
+    double q0[LEGS];             /* IK(start): the drives' references are act + q0 */
+    qmj_reference ref;
+    double rate[LEGS], offset[LEGS];   /* what the drives followed over the last physics step */
+    int fresh;                   /* mj_step1 has run on the current state */
+} plant;
+
+#define VALUES(x) ((quattro_mujoco_values *)(x)->values)
+#define SELF(x) ((plant *)(x)->model)
+
+static const char *const body_names[QMJ_N_BODIES] = QMJ_BODY_NAMES;
+static const char *const hinge_names[LEGS] = QMJ_HINGE_NAMES;
+static const char *const ball_names[RODS] = QMJ_BALL_NAMES;
+static const char *const rod_names[RODS] = QMJ_ROD_BODY_NAMES;
+static const char *const int_names[LEGS] = QMJ_ACT_INT_NAMES;
+static const char *const vel_names[LEGS] = QMJ_ACT_VEL_NAMES;
+static const char *const eq_names[RODS] = QMJ_EQ_NAMES;
+static const double leg_cos[LEGS] = QMJ_LEG_COS;
+static const double leg_sin[LEGS] = QMJ_LEG_SIN;
+
+/* ------------------------------------------------------------------------- instantiation */
+
+static int find(fc_instance *x, int type, const char *name, const char *what)
+{
+    int id = mj_name2id(SELF(x)->m, type, name);
+    if (id < 0)
+        fc_error(x, "fmiInstantiate", "resources/%s has no %s \"%s\": it is not the Quattro model this FMU was "
+                                      "built with", QMJ_MJCF, what, name);
+    return id;
+}
+
+static int sensor(fc_instance *x, const char *name)
+{
+    int id = find(x, mjOBJ_SENSOR, name, "sensor");
+    return id < 0 ? -1 : SELF(x)->m->sensor_adr[id];
+}
+
+static int locate(fc_instance *x)
+{
+    plant *p = SELF(x);
+    const mjModel *m = p->m;
+    int id;
+    for (int i = 0; i < LEGS; i++) {
+        if ((id = find(x, mjOBJ_JOINT, hinge_names[i], "joint")) < 0)
+            return -1;
+        p->hinge[i] = id;
+        p->hinge_qpos[i] = m->jnt_qposadr[id];
+        if ((id = find(x, mjOBJ_ACTUATOR, int_names[i], "actuator")) < 0)
+            return -1;
+        p->act_int[i] = id;
+        p->act_state[i] = m->actuator_actadr[id];
+        if ((id = find(x, mjOBJ_ACTUATOR, vel_names[i], "actuator")) < 0)
+            return -1;
+        p->act_vel[i] = id;
+    }
+    for (int r = 0; r < RODS; r++) {
+        if ((id = find(x, mjOBJ_JOINT, ball_names[r], "joint")) < 0)
+            return -1;
+        p->ball_qpos[r] = m->jnt_qposadr[id];
+        if ((p->rod_body[r] = find(x, mjOBJ_BODY, rod_names[r], "body")) < 0)
+            return -1;
+        if ((p->eq[r] = find(x, mjOBJ_EQUALITY, eq_names[r], "equality")) < 0)
+            return -1;
+    }
+    if ((id = find(x, mjOBJ_JOINT, QMJ_FREE_JOINT, "joint")) < 0)
+        return -1;
+    p->free_qpos = m->jnt_qposadr[id];
+    for (int b = 0; b < QMJ_N_BODIES; b++)
+        if ((p->body[b] = find(x, mjOBJ_BODY, body_names[b], "body")) < 0)
+            return -1;
+    if ((p->s_q = sensor(x, QMJ_SENSOR_Q)) < 0 || (p->s_qdot = sensor(x, QMJ_SENSOR_QDOT)) < 0 ||
+        (p->s_tau = sensor(x, QMJ_SENSOR_TAU)) < 0 || (p->s_B = sensor(x, QMJ_SENSOR_B)) < 0 ||
+        (p->s_end = sensor(x, QMJ_SENSOR_END)) < 0 || (p->s_anchor = sensor(x, QMJ_SENSOR_ANCHOR)) < 0 ||
+        (p->s_quat = sensor(x, QMJ_SENSOR_QUAT)) < 0)
+        return -1;
+    return 0;
+}
+
+static void release(fc_instance *x)
+{
+    plant *p = SELF(x);
+    if (p->d)
+        mj_deleteData(p->d);
+    if (p->m)
+        mj_deleteModel(p->m);
+    p->d = NULL;
+    p->m = NULL;
+}
+
+static fc_status instantiate(fc_instance *x)
+{
+    const char *fn = x->fmi_version == 2 ? "fmi2Instantiate" : "fmi3InstantiateCoSimulation";
+    plant *p = SELF(x);
+    if (mj_version() != mjVERSION_HEADER) {
+        fc_error(x, fn, "the MuJoCo library loaded in this process is version %d, this FMU was built with "
+                        "version %d: load the FMU in a process without another MuJoCo, or rebuild it with that one",
+                 mj_version(), mjVERSION_HEADER);
+        return FC_ERROR;
+    }
+    if (!x->resources[0]) {
+        fc_error(x, fn, "no resource location given: the FMU needs resources/%s", QMJ_MJCF);
+        return FC_ERROR;
+    }
+    char path[sizeof x->resources + 32], error[1000] = "";
+    snprintf(path, sizeof path, "%s%s", x->resources, QMJ_MJCF);
+    mj_guard g;
+    if (GUARD_BEGIN(&g)) {
+        p->m = mj_loadXML(path, NULL, error, sizeof error);
+        if (p->m)
+            p->d = mj_makeData(p->m);
+    }
+    if (guard_end(&g, x, fn) != FC_OK) {
+        release(x);
+        return FC_ERROR;
+    }
+    if (!p->m || !p->d) {
+        fc_error(x, fn, "cannot load the model %s: %s", path, error[0] ? error : "out of memory");
+        release(x);
+        return FC_ERROR;
+    }
+    if (locate(x) != 0) {
+        release(x);
+        return FC_ERROR;
+    }
+    return FC_OK;
+}
+
+/* --------------------------------------------------------------------------- parameters */
+
+static int whole_ns(double seconds, long long *ns)
+{
+    if (!(isfinite(seconds) && seconds >= 0.0 && seconds < 9.0e9))
+        return 0;
+    double n = seconds * 1e9, r = round(n);
+    if (fabs(n - r) > 1e-6 * (r > 1.0 ? r : 1.0))
+        return 0;
+    *ns = (long long)r;
+    return 1;
+}
+
+/* every parameter checked, with the range that would be valid, before anything is written */
+static int check_parameters(fc_instance *x, const char *fn)
+{
+    const quattro_mujoco_values *v = VALUES(x);
+    long long ns;
+#define BAD(...) do { fc_error(x, fn, __VA_ARGS__); return -1; } while (0)
+    if (!whole_ns(v->timestep, &ns) || ns <= 0)
+        BAD("parameter timestep = %g s must be a positive whole number of nanoseconds", v->timestep);
+    if (v->integrator != mjINT_EULER && v->integrator != mjINT_IMPLICIT && v->integrator != mjINT_IMPLICITFAST)
+        BAD("parameter integrator = %d must be %d (Euler), %d (implicit) or %d (implicitfast); RK4 cannot run "
+            "split steps", (int)v->integrator, mjINT_EULER, mjINT_IMPLICIT, mjINT_IMPLICITFAST);
+    if (v->solver_iterations < 1)
+        BAD("parameter solver_iterations = %d must be at least 1", (int)v->solver_iterations);
+    if (!(isfinite(v->solver_tolerance) && v->solver_tolerance >= 0.0))
+        BAD("parameter solver_tolerance = %g must be finite and >= 0", v->solver_tolerance);
+    if (!(isfinite(v->gravity) && v->gravity >= 0.0))
+        BAD("parameter gravity = %g m/s2 must be finite and >= 0 (it points along -z)", v->gravity);
+    if (!(isfinite(v->servo_kv) && v->servo_kv > 0.0))
+        BAD("parameter servo_kv = %g N.m.s/rad must be positive", v->servo_kv);
+    if (!(isfinite(v->servo_ki) && v->servo_ki > 0.0))
+        BAD("parameter servo_ki = %g N.m/rad must be positive", v->servo_ki);
+    if (!(v->servo_setpoint_weight >= 0.0 && v->servo_setpoint_weight <= 1.0))
+        BAD("parameter servo_setpoint_weight = %g must lie in [0, 1]", v->servo_setpoint_weight);
+    if (!(isfinite(v->torque_limit) && v->torque_limit > 0.0))
+        BAD("parameter torque_limit = %g N.m must be positive", v->torque_limit);
+    if (!whole_ns(v->drive_resync, &ns))
+        BAD("parameter drive_resync = %g s must be >= 0 (0: never) and a whole number of nanoseconds",
+            v->drive_resync);
+    if (!(isfinite(v->eq_solref[0]) && isfinite(v->eq_solref[1]) && v->eq_solref[0] != 0.0))
+        BAD("parameter eq_solref = (%g, %g) must be finite with a nonzero first value", v->eq_solref[0],
+            v->eq_solref[1]);
+    const double *si = v->eq_solimp;
+    if (!(si[0] > 0.0 && si[0] <= si[1] && si[1] < 1.0 && si[2] > 0.0 && si[3] > 0.0 && si[3] < 1.0 &&
+          si[4] >= 1.0 && isfinite(si[2]) && isfinite(si[4])))
+        BAD("parameter eq_solimp = (%g, %g, %g, %g, %g) must have 0 < dmin <= dmax < 1, width > 0, "
+            "0 < midpoint < 1, power >= 1", si[0], si[1], si[2], si[3], si[4]);
+    for (int k = 0; k < 3; k++)
+        if (!isfinite(v->start[k]))
+            BAD("parameter start = (%g, %g, %g) m must be finite", v->start[0], v->start[1], v->start[2]);
+#undef BAD
+    return 0;
+}
+
+/* the parameters into the model: options, closures, drive gains and limit (feed-forward: assemble) */
+static void apply_parameters(fc_instance *x)
+{
+    const quattro_mujoco_values *v = VALUES(x);
+    plant *p = SELF(x);
+    mjModel *m = p->m;
+    m->opt.timestep = v->timestep;
+    m->opt.integrator = (int)v->integrator;
+    m->opt.iterations = (int)v->solver_iterations;
+    m->opt.tolerance = v->solver_tolerance;
+    m->opt.gravity[0] = m->opt.gravity[1] = 0.0;
+    m->opt.gravity[2] = -v->gravity;
+    for (int r = 0; r < RODS; r++) {
+        memcpy(m->eq_solref + mjNREF * p->eq[r], v->eq_solref, sizeof v->eq_solref);
+        memcpy(m->eq_solimp + mjNIMP * p->eq[r], v->eq_solimp, sizeof v->eq_solimp);
+    }
+    for (int i = 0; i < LEGS; i++) {
+        int a = p->act_int[i], b = p->act_vel[i], j = p->hinge[i];
+        m->actuator_gainprm[mjNGAIN * a] = v->servo_ki;
+        m->actuator_biasprm[mjNBIAS * a] = v->servo_ki * p->q0[i] + v->gravity_torque[i];
+        m->actuator_biasprm[mjNBIAS * a + 1] = -v->servo_ki;
+        m->actuator_gainprm[mjNGAIN * b] = v->servo_setpoint_weight * v->servo_kv;
+        m->actuator_biasprm[mjNBIAS * b + 1] = 0.0;
+        m->actuator_biasprm[mjNBIAS * b + 2] = -v->servo_kv;
+        m->jnt_actfrclimited[j] = 1;
+        m->jnt_actfrcrange[2 * j] = -v->torque_limit;
+        m->jnt_actfrcrange[2 * j + 1] = v->torque_limit;
+    }
+}
+
+/* ----------------------------------------------------------------------------- assembly */
+
+static void normalize(double v[3])
+{
+    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    v[0] /= n, v[1] /= n, v[2] /= n;
+}
+
+/* qpos of the robot assembled with its platform at P (arms elbow-out, rods along u_i, platform level) */
+static int assemble(fc_instance *x, const double P[3], double *qpos)
+{
+    plant *p = SELF(x);
+    const mjModel *m = p->m;
+    mju_copy(qpos, m->qpos0, m->nq);
+    for (int i = 0; i < LEGS; i++) {
+        double q, u[3], J[3];
+        if (qmj_leg(P, i, &q, u, J) != 0)
+            return -1;
+        qpos[p->hinge_qpos[i]] = q;
+        const double e[3] = {leg_cos[i], leg_sin[i], 0.0}, y[3] = {-leg_sin[i], leg_cos[i], 0.0};
+        /* arm frame: columns v, y, v_perp; rod frame: columns y x u (normalised), u x that, u */
+        double R_arm[9], R_rod[9], R_now[9];
+        const double c = cos(q), s = sin(q);
+        for (int k = 0; k < 3; k++) {
+            double vk = c * e[k] + (k == 2 ? s : 0.0), pk = -s * e[k] + (k == 2 ? c : 0.0);
+            R_arm[3 * k] = vk, R_arm[3 * k + 1] = y[k], R_arm[3 * k + 2] = pk;
+        }
+        double rx[3], ry[3];
+        mju_cross(rx, y, u);
+        normalize(rx);
+        mju_cross(ry, u, rx);
+        for (int k = 0; k < 3; k++)
+            R_rod[3 * k] = rx[k], R_rod[3 * k + 1] = ry[k], R_rod[3 * k + 2] = u[k];
+        mju_mulMatTMat(R_now, R_arm, R_rod, 3, 3, 3);     /* the rod's orientation in the arm frame */
+        for (int j = 0; j < 2; j++) {
+            int r = 2 * i + j;
+            /* the ball joint turns the rod from the orientation its body was defined with */
+            double R_ref[9], R_ball[9];
+            mju_quat2Mat(R_ref, m->body_quat + 4 * p->rod_body[r]);
+            mju_mulMatTMat(R_ball, R_ref, R_now, 3, 3, 3);
+            mju_mat2Quat(qpos + p->ball_qpos[r], R_ball);
+        }
+    }
+    mju_copy3(qpos + p->free_qpos, P);
+    qpos[p->free_qpos + 3] = 1.0;
+    qpos[p->free_qpos + 4] = qpos[p->free_qpos + 5] = qpos[p->free_qpos + 6] = 0.0;
+    return 0;
+}
+
+static double potential_energy(const mjModel *m, mjData *d)
+{
+    mj_kinematics(m, d);
+    double V = 0.0;
+    for (int b = 1; b < m->nbody; b++)
+        V -= m->body_mass[b] * mju_dot3(d->xipos + 3 * b, m->opt.gravity);
+    return V;
+}
+
+/* Motor torques that hold the robot still at P with no internal force. Virtual work: a platform
+ * displacement dP moves the motors by J_inv dP, so static torques satisfy J_inv^T tau = grad V(P),
+ * V the potential energy of the whole mechanism; of the one-parameter family (4 motors, 3 dof)
+ * the minimum-norm one, tau = (J_inv^+)^T grad V, has no component pushing the legs against each
+ * other. grad V by central differences (error ~ h^2 ~ 1e-10 N). */
+static int static_torques(fc_instance *x, const double P[3], double tau[LEGS])
+{
+    plant *p = SELF(x);
+    const double h = 1e-5;
+    double grad[3];
+    for (int k = 0; k < 3; k++) {
+        double Pp[3] = {P[0], P[1], P[2]}, Pm[3] = {P[0], P[1], P[2]};
+        Pp[k] += h, Pm[k] -= h;
+        if (assemble(x, Pp, p->d->qpos) != 0)
+            return -1;
+        double Vp = potential_energy(p->m, p->d);
+        if (assemble(x, Pm, p->d->qpos) != 0)
+            return -1;
+        grad[k] = (Vp - potential_energy(p->m, p->d)) / (2.0 * h);
+    }
+    double J[LEGS][3], Jp[3][LEGS], q, u[3];
+    for (int i = 0; i < LEGS; i++)
+        if (qmj_leg(P, i, &q, u, J[i]) != 0)
+            return -1;
+    if (qmj_pinv(J, Jp) != 0)
+        return -1;
+    for (int i = 0; i < LEGS; i++)
+        tau[i] = Jp[0][i] * grad[0] + Jp[1][i] * grad[1] + Jp[2][i] * grad[2];
+    return 0;
+}
+
+/* -------------------------------------------------------------------------- warnings */
+
+static const char *warning_text(int i)
+{
+    switch (i) {
+    case mjWARN_INERTIA: return "an inertia matrix that is not positive definite";
+    case mjWARN_CNSTRFULL: return "a full constraint buffer";
+    case mjWARN_BADQPOS: return "a bad position (NaN or > 1e10)";
+    case mjWARN_BADQVEL: return "a bad velocity (NaN or > 1e10)";
+    case mjWARN_BADQACC: return "a bad acceleration (NaN or > 1e10)";
+    case mjWARN_BADCTRL: return "a bad control (NaN or > 1e10)";
+    default: return "a warning";
+    }
+}
+
+/* MuJoCo counts warnings in mjData (and resets the state after a bad acceleration): any count is a failure */
+static int check_warnings(fc_instance *x, const char *fn, const char *when)
+{
+    const mjData *d = SELF(x)->d;
+    char what[400] = "";
+    int bad = 0, only_ctrl = 1;
+    for (int i = 0; i < mjNWARNING; i++) {
+        if (d->warning[i].number <= 0)
+            continue;
+        char one[160];
+        if (i == mjWARN_BADQPOS || i == mjWARN_BADQVEL || i == mjWARN_BADQACC) {
+            int dof = d->warning[i].lastinfo;
+            const char *joint = (dof >= 0 && dof < SELF(x)->m->nv)
+                                    ? mj_id2name(SELF(x)->m, mjOBJ_JOINT, SELF(x)->m->dof_jntid[dof]) : NULL;
+            snprintf(one, sizeof one, "%s at dof %d (joint %s)", warning_text(i), dof, joint ? joint : "?");
+        } else {
+            snprintf(one, sizeof one, "%s", warning_text(i));
+        }
+        size_t n = strlen(what);
+        snprintf(what + n, sizeof what - n, "%s%s", bad ? "; " : "", one);
+        bad = 1;
+        only_ctrl = only_ctrl && i == mjWARN_BADCTRL;
+    }
+    if (!bad)
+        return 0;
+    fc_error(x, fn, "MuJoCo reported %s %s: %s", what, when,
+             only_ctrl ? "the command qdot_cmd was NaN, inf or beyond 1e10 rad/s"
+                       : "the simulation is unstable (try a smaller timestep or softer drive gains)");
+    fc_fail(x);
+    return -1;
+}
+
+/* -------------------------------------------------------------------------- life cycle */
+
+static fc_status exit_initialization(fc_instance *x)
+{
+    const char *fn = x->fmi_version == 2 ? "fmi2ExitInitializationMode" : "fmi3ExitInitializationMode";
+    quattro_mujoco_values *v = VALUES(x);
+    plant *p = SELF(x);
+    if (check_parameters(x, fn) != 0)
+        return FC_ERROR;
+    double u[3], J[3];
+    for (int i = 0; i < LEGS; i++)
+        if (qmj_leg(v->start, i, &p->q0[i], u, J) != 0) {
+            fc_error(x, fn, "parameter start = (%g, %g, %g) m is out of reach of leg %d", v->start[0], v->start[1],
+                     v->start[2], i + 1);
+            return FC_ERROR;
+        }
+    if (qmj_reference_start(&p->ref, v->start) != 0) {
+        fc_error(x, fn, "parameter start = (%g, %g, %g) m is a singular pose of the drives", v->start[0],
+                 v->start[1], v->start[2]);
+        return FC_ERROR;
+    }
+    whole_ns(v->timestep, &p->step_ns);
+    whole_ns(v->drive_resync, &p->resync_ns);
+    p->t_ns = llround(x->start_time * 1e9);
+    p->next_resync_ns = p->t_ns;
+    memset(p->rate, 0, sizeof p->rate);
+    memset(p->offset, 0, sizeof p->offset);
+    int ok = 1;
+    mj_guard g;
+    if (GUARD_BEGIN(&g)) {
+        mjModel *m = p->m;
+        mjData *d = p->d;
+        mj_resetData(m, d);
+        memset(v->gravity_torque, 0, sizeof v->gravity_torque);
+        apply_parameters(x);    /* gravity and the masses are what the static torques need */
+        ok = static_torques(x, v->start, v->gravity_torque) == 0;
+        if (ok) {
+            apply_parameters(x);   /* now with the feed-forward */
+            mj_resetData(m, d);
+            assemble(x, v->start, d->qpos);
+            d->time = x->start_time;
+            mj_forward(m, d);
+            p->fresh = 1;
+        }
+    }
+    if (guard_end(&g, x, fn) != FC_OK)
+        return FC_ERROR;
+    if (!ok) {
+        fc_error(x, fn, "the static torques at start = (%g, %g, %g) m cannot be computed (a pose out of reach "
+                        "within 10 um of it)", v->start[0], v->start[1], v->start[2]);
+        return FC_ERROR;
+    }
+    if (check_warnings(x, fn, "while assembling the start pose") != 0)
+        return FC_ERROR;
+    return FC_OK;
+}
+
+/* the outputs from sensordata and the body poses of the current state */
+static fc_status update(fc_instance *x, const char *fn)
+{
+    (void)fn;
+    quattro_mujoco_values *v = VALUES(x);
+    plant *p = SELF(x);
+    const double *s = p->d->sensordata;
+    for (int i = 0; i < LEGS; i++) {
+        v->q[i] = s[p->s_q + i];
+        v->qdot[i] = s[p->s_qdot + i];
+        v->tau[i] = s[p->s_tau + i];
+        v->drive_rate[i] = p->rate[i];
+        v->drive_offset[i] = p->offset[i];
+    }
+    /* C_i is the midpoint of rod i's two far ends, P the mean of the C_i, u_i = (C_i - B_i) / l2 */
+    const double *end = s + p->s_end, *anchor = s + p->s_anchor, *B = s + p->s_B;
+    double P[3] = {0.0, 0.0, 0.0}, worst = 0.0;
+    for (int i = 0; i < LEGS; i++)
+        for (int k = 0; k < 3; k++) {
+            double C = 0.5 * (end[6 * i + k] + end[6 * i + 3 + k]);
+            v->u[i][k] = (C - B[3 * i + k]) / QMJ_L2;
+            P[k] += 0.25 * C;
+        }
+    memcpy(v->P, P, sizeof P);
+    for (int r = 0; r < RODS; r++) {
+        double g2 = 0.0;
+        for (int k = 0; k < 3; k++) {
+            double gap = end[3 * r + k] - anchor[3 * r + k];
+            g2 += gap * gap;
+        }
+        if (g2 > worst || r == 0)
+            worst = g2;
+    }
+    v->residual = sqrt(worst);
+    const double *qt = s + p->s_quat;
+    memcpy(v->quat, qt, sizeof v->quat);
+    v->tilt = 2.0 * atan2(sqrt(qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3]), fabs(qt[0]));
+    for (int b = 0; b < QMJ_N_BODIES; b++) {
+        memcpy(v->body_pose[b], p->d->xpos + 3 * p->body[b], 3 * sizeof(double));
+        memcpy(v->body_pose[b] + 3, p->d->xquat + 4 * p->body[b], 4 * sizeof(double));
+    }
+    return FC_OK;
+}
+
+static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *result)
+{
+    const char *fn = x->fmi_version == 2 ? "fmi2DoStep" : "fmi3DoStep";
+    quattro_mujoco_values *v = VALUES(x);
+    plant *p = SELF(x);
+    const double dt = (double)p->step_ns * 1e-9;
+    long long n = llround(h / dt);
+    if (n < 1 || fabs((double)n * dt - h) > 1e-9 * h) {
+        fc_error(x, fn, "the communication step %.9g s is not a whole number of physics steps (timestep %.9g s)",
+                 h, dt);
+        return FC_ERROR;
+    }
+    for (int i = 0; i < LEGS; i++)
+        if (!isfinite(v->qdot_cmd[i]) || fabs(v->qdot_cmd[i]) > 1e10) {
+            fc_error(x, fn, "input qdot_cmd[%d] = %g rad/s is not a finite rate", i + 1, v->qdot_cmd[i]);
+            fc_fail(x);
+            return FC_ERROR;
+        }
+    char when[96] = "in a step";
+    volatile int reach = 0;
+    mj_guard g;
+    if (GUARD_BEGIN(&g)) {
+        const mjModel *m = p->m;
+        mjData *d = p->d;
+        for (long long k = 0; k < n; k++) {
+            if (p->t_ns >= p->next_resync_ns && p->next_resync_ns >= 0) {
+                double act[LEGS];
+                for (int i = 0; i < LEGS; i++)
+                    act[i] = d->act[p->act_state[i]];
+                if (qmj_reference_resync(&p->ref, p->q0, act) != 0) {
+                    reach = 1;
+                    break;
+                }
+                for (int i = 0; i < LEGS; i++)
+                    d->act[p->act_state[i]] = act[i];
+                /* 0: project once, at the start; never again */
+                p->next_resync_ns = p->resync_ns > 0 ? p->t_ns + p->resync_ns : -1;
+            }
+            for (int i = 0; i < LEGS; i++) {
+                const double *row = p->ref.Pi[i];
+                double c = row[0] * v->qdot_cmd[0] + row[1] * v->qdot_cmd[1] + row[2] * v->qdot_cmd[2]
+                           + row[3] * v->qdot_cmd[3];
+                d->ctrl[p->act_int[i]] = c;
+                d->ctrl[p->act_vel[i]] = c;
+                p->rate[i] = c;
+                p->offset[i] = d->act[p->act_state[i]];
+            }
+            if (!p->fresh)
+                mj_step1(m, d);
+            mj_step2(m, d);
+            mj_step1(m, d);
+            p->fresh = 1;
+            p->t_ns += p->step_ns;
+            int warned = 0;
+            for (int w = 0; w < mjNWARNING; w++)
+                warned |= d->warning[w].number > 0;
+            if (warned) {
+                snprintf(when, sizeof when, "in the step from t = %.6f s", (double)(p->t_ns - p->step_ns) * 1e-9);
+                break;
+            }
+        }
+    }
+    if (guard_end(&g, x, fn) != FC_OK)
+        return FC_ERROR;
+    if (reach) {
+        fc_error(x, fn, "the drive reference left the workspace at P_ref = (%.4f, %.4f, %.4f) m: the velocity "
+                        "command drove it out of reach", p->ref.P[0], p->ref.P[1], p->ref.P[2]);
+        fc_fail(x);
+        return FC_ERROR;
+    }
+    if (check_warnings(x, fn, when) != 0)
+        return FC_ERROR;
+    result->last_time = (double)p->t_ns * 1e-9;
+    (void)t;
+    return FC_OK;
+}
+
+/* --------------------------------------------------------------------------- FMU states */
+
+/* what a state holds besides the variables: the run's own numbers, MuJoCo's integration state
+ * (mj_getState) and the sensors (the torque sensor is not part of the state) */
+typedef struct {
+    long long t_ns, step_ns, resync_ns, next_resync_ns;
+    double q0[LEGS];
+    qmj_reference ref;
+    double rate[LEGS], offset[LEGS];
+    int fresh, has_mujoco;
+} plant_run;
+
+static size_t mj_state_bytes(fc_instance *x)
+{
+    const mjModel *m = SELF(x)->m;
+    return sizeof(mjtNum) * ((size_t)mj_stateSize(m, mjSTATE_INTEGRATION) + (size_t)m->nsensordata);
+}
+
+static size_t state_size(fc_instance *x)
+{
+    return sizeof(plant_run) + mj_state_bytes(x);
+}
+
+static fc_status save_state(fc_instance *x, unsigned char *bytes)
+{
+    plant *p = SELF(x);
+    plant_run run;
+    memset(&run, 0, sizeof run);
+    run.t_ns = p->t_ns, run.step_ns = p->step_ns, run.resync_ns = p->resync_ns;
+    run.next_resync_ns = p->next_resync_ns;
+    memcpy(run.q0, p->q0, sizeof run.q0);
+    run.ref = p->ref;
+    memcpy(run.rate, p->rate, sizeof run.rate);
+    memcpy(run.offset, p->offset, sizeof run.offset);
+    run.fresh = p->fresh;
+    run.has_mujoco = 1;
+    memcpy(bytes, &run, sizeof run);
+    mjtNum *state = (mjtNum *)(bytes + sizeof run);
+    mj_getState(p->m, p->d, state, mjSTATE_INTEGRATION);
+    mju_copy(state + mj_stateSize(p->m, mjSTATE_INTEGRATION), p->d->sensordata, p->m->nsensordata);
+    return FC_OK;
+}
+
+static fc_status load_state(fc_instance *x, const unsigned char *bytes)
+{
+    const char *fn = x->fmi_version == 2 ? "fmi2SetFMUstate" : "fmi3SetFMUState";
+    plant *p = SELF(x);
+    plant_run run;
+    memcpy(&run, bytes, sizeof run);
+    p->t_ns = run.t_ns, p->step_ns = run.step_ns, p->resync_ns = run.resync_ns;
+    p->next_resync_ns = run.next_resync_ns;
+    memcpy(p->q0, run.q0, sizeof p->q0);
+    p->ref = run.ref;
+    memcpy(p->rate, run.rate, sizeof p->rate);
+    memcpy(p->offset, run.offset, sizeof p->offset);
+    /* the state's variables are already back: its parameters go into the model again */
+    mj_guard g;
+    if (GUARD_BEGIN(&g)) {
+        apply_parameters(x);
+        const mjtNum *state = (const mjtNum *)(bytes + sizeof run);
+        mj_setState(p->m, p->d, state, mjSTATE_INTEGRATION);
+        mj_step1(p->m, p->d);
+        mju_copy(p->d->sensordata, state + mj_stateSize(p->m, mjSTATE_INTEGRATION), p->m->nsensordata);
+        p->fresh = 1;
+    }
+    return guard_end(&g, x, fn);
+}
+
+const fc_model FC_MODEL = {
+    .identifier = QMJ_IDENTIFIER,
+    .token = QMJ_TOKEN,
+    .variables = QMJ_VARIABLES,
+    .n_variables = QMJ_N_VARIABLES,
+    .values_size = sizeof(quattro_mujoco_values),
+    .start_values = &QMJ_START,
+    .log_categories = QMJ_LOG_CATEGORIES,
+    .private_size = sizeof(plant),
+    .can_save_state = true,
+    .instantiate = instantiate,
+    .exit_initialization = exit_initialization,
+    .update = update,
+    .do_step = do_step,
+    .release = release,
+    .state_size = state_size,
+    .save_state = save_state,
+    .load_state = load_state,
+};
