@@ -1,9 +1,12 @@
 """Read a run's log into arrays, in one pass, whatever state the file is in.
 
-The reader scans the MCAP file from the start with the ``mcap`` package's
-stream reader rather than through its summary, so that a file without a
-summary (the recorder was killed) or cut in the middle of a chunk (the disk
-filled up) still yields every complete chunk before the damage.
+Two layers. :class:`McapScan` walks an MCAP file from the start with the
+``mcap`` package's stream reader rather than through its summary, so that a
+file without a summary (the recorder was killed) or cut in the middle of a
+record (the disk filled up) still yields every complete record before the
+damage, and says where the damage begins. It is the one salvage path of the
+project: :func:`read_log` reads signals through it, and
+cosim.recording.recover rewrites a damaged file from it.
 
 Speed: the stream reader builds a Python object per message (about 9 us,
 2.6 s for a 60 s log of 300 000 messages). So the ``mcap`` package parses
@@ -12,10 +15,10 @@ cut into messages here: the MessageIndex records after a chunk give every
 message's offset, and a message record is fixed-layout (opcode, length,
 channel, sequence, log time, publish time, then the data at byte 31), so the
 rows of a channel are one numpy gather per chunk; the bytes between the
-indexed messages (schemas and channels, written where first used) go to the
-``mcap`` package's chunk parser. A chunk whose index was cut off is parsed by
-the ``mcap`` package whole. tests/recording check both paths
-against the ``mcap`` package's own decoding of the same files. Such a log,
+indexed messages (schemas and channels, written where first used, and the
+messages of a channel whose index was cut off) go to the ``mcap`` package's
+chunk parser. tests/recording check both paths against the ``mcap`` package's
+own decoding of the same files. Such a log,
 and one whose run did not end normally (no "result" metadata, or a writer
 that outlived a killed simulation), is marked ``truncated`` and the problem
 is said in ``problems``. It needs
@@ -25,7 +28,7 @@ metadata the recorder wrote.
 from __future__ import annotations
 
 import json
-import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -100,6 +103,8 @@ class RunLog:
     truncated: bool
     problems: list[str] = field(default_factory=list)
     message_counts: dict[str, int] = field(default_factory=dict)
+    #: byte offset where the file's damage begins (McapScan.damaged_at); None when the file is whole
+    damaged_at: int | None = None
 
     def __getitem__(self, participant: str) -> Signals:
         try:
@@ -123,25 +128,153 @@ class RunLog:
         return max((int(s.t_ns[-1]) for s in self.signals.values() if len(s)), default=0)
 
 
+MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class ChunkRecords:
+    """A chunk read whole, decompressed and checked, with the MessageIndex records written after it.
+
+    ``data`` is the chunk's uncompressed records; ``indexes`` may be fewer
+    than the chunk's channels when the file was cut among them.
+    """
+
+    chunk: object
+    data: bytes
+    indexes: list
+
+
+class McapScan:
+    """The readable records of an MCAP file, in file order, up to where it is damaged.
+
+    ``for offset, record in McapScan(path)`` yields each record with the byte
+    offset where it begins; a chunk comes as one :class:`ChunkRecords` instead
+    of its Chunk and MessageIndex records. The records are parsed by the
+    ``mcap`` package's StreamReader. The scan stops at the first record that is
+    cut or cannot be read, at a chunk that does not decompress or fails its
+    CRC, or where a consumer calls :meth:`damage`. After the iteration:
+
+    ``damaged_at``: byte offset where the damage begins (the first record not
+    read whole), None when the file is whole; ``problem``: what is wrong, one
+    sentence, or None; ``data_complete``: the data section was read up to its
+    DataEnd record, so no message is missing even if the summary is;
+    ``size``: file size in bytes.
+
+    Raises LogError when the file does not exist, is empty, or does not begin
+    with the MCAP magic (a file cut inside the magic is damaged at byte 0).
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise LogError(f"log {self.path} does not exist")
+        self.size = self.path.stat().st_size
+        with open(self.path, "rb") as f:
+            head = f.read(len(MAGIC))
+        if not head or not MAGIC.startswith(head):
+            raise LogError(f"{self.path} is not an MCAP file" + (" (it is empty)" if not head else ""))
+        self.damaged_at: int | None = None
+        self.problem: str | None = None
+        self.data_complete = False
+
+    def damage(self, offset: int, problem: str) -> None:
+        """Mark the file damaged from ``offset`` on (the earliest damage wins); the scan yields nothing more."""
+        if self.damaged_at is None or offset < self.damaged_at:
+            self.damaged_at, self.problem = offset, problem
+
+    def __iter__(self):
+        from mcap.records import Chunk, DataEnd, Footer, MessageIndex
+        from mcap.stream_reader import StreamReader
+        with open(self.path, "rb") as f:
+            if f.read(len(MAGIC)) != MAGIC:
+                self.damage(0, f"the file ends after {self.size} bytes, inside the MCAP magic")
+                return
+            # no record is longer than the file: a cut length field or a chunk whose writer never
+            # came back to fill in its length (u64 max) must not make the reader allocate it
+            records = StreamReader(f, skip_magic=True, emit_chunks=True,
+                                   record_size_limit=max(self.size, 1)).records
+            start = f.tell()
+            pending = None                     # (offset, Chunk, [MessageIndex]): waits for its indexes
+            footer = False
+            while self.damaged_at is None:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except Exception as exc:  # noqa: BLE001 - the mcap package raises struct, Unicode, EOF... errors
+                    # after the footer, the stream reader reads the closing magic
+                    self.damage(start, f"the closing magic at byte {start} is cut or wrong" if footer
+                                else self._unreadable(f, start, exc))
+                    break
+                end = f.tell()
+                if isinstance(record, MessageIndex) and pending is not None:
+                    pending[2].append(record)
+                else:
+                    if pending is not None:
+                        item = self._chunk(*pending)
+                        pending = None
+                        if item is None:
+                            return
+                        yield item
+                    if isinstance(record, Chunk):
+                        pending = (start, record, [])
+                    elif self.damaged_at is None:
+                        self.data_complete |= isinstance(record, DataEnd)
+                        footer |= isinstance(record, Footer)
+                        yield start, record
+                start = end
+            if pending is not None and (self.damaged_at is None or pending[0] < self.damaged_at):
+                # the file was cut after a whole chunk, or among its message indexes
+                item = self._chunk(*pending)
+                if item is not None:
+                    yield item
+
+    def _chunk(self, offset: int, chunk, indexes):
+        """(offset, ChunkRecords), or None after marking the chunk as the damage."""
+        try:
+            data = _decompress(chunk)
+        except Exception as exc:  # noqa: BLE001 - zstd and lz4 raise their own error types
+            self.damage(offset, f"the chunk at byte {offset} does not decompress ({type(exc).__name__}: {exc})")
+            return None
+        if len(data) != chunk.uncompressed_size or (chunk.uncompressed_crc and
+                                                    zlib.crc32(data) != chunk.uncompressed_crc):
+            self.damage(offset, f"the chunk at byte {offset} fails its size or CRC check")
+            return None
+        return offset, ChunkRecords(chunk, data, indexes)
+
+    def _unreadable(self, f, start: int, exc: Exception) -> str:
+        """Why the record at ``start`` could not be read, for a person."""
+        from mcap.opcode import Opcode
+        if start >= self.size:
+            return f"the file ends at byte {start}, between two records, without its summary and footer"
+        f.seek(start)
+        try:
+            kind = Opcode(f.read(1)[0]).name.lower().replace("_", " ") + " record"
+        except ValueError:
+            kind = "record"
+        if self._runs_past_end(f, start):
+            return f"the file ends inside the {kind} that begins at byte {start}"
+        return f"the {kind} at byte {start} cannot be read ({type(exc).__name__}: {exc})"
+
+    def _runs_past_end(self, f, start: int) -> bool:
+        """True when the record at ``start`` (opcode, u64 length, content) would end beyond the file."""
+        f.seek(start + 1)
+        field_ = f.read(8)
+        return len(field_) < 8 or start + 9 + int.from_bytes(field_, "little") > self.size
+
+
 def read_log(path) -> RunLog:
     """Read a quattro-cosim MCAP log.
 
     Raises LogError when the file is missing, is not MCAP, or is an MCAP file
     another program wrote. A damaged or unfinished file is not an error: what
-    could be read is returned with ``truncated`` set.
+    could be read is returned with ``truncated`` set (``damaged_at`` says
+    where the file's damage begins, see :class:`McapScan`).
     """
-    from mcap.exceptions import McapError
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, MessageIndex, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log {path} does not exist")
-    with open(path, "rb") as f:
-        magic = f.read(8)
-    if magic != b"\x89MCAP0\r\n":
-        raise LogError(f"{path} is not an MCAP file")
-
+    scan = McapScan(path)
+    path = scan.path
     schemas_by_id: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     payloads: dict[int, list] = {}      # channel -> list of byte strings or (n, size) uint8 blocks
@@ -149,54 +282,37 @@ def read_log(path) -> RunLog:
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
     problems: list[str] = []
-    complete = False
-    pending = None                        # the last chunk, waiting for its message indexes
-    indexes: list = []
 
-    def take_chunk():
-        nonlocal pending, indexes
-        if pending is not None:
-            for record in _split_chunk(pending, indexes, payloads, times):
-                if isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Schema):
-                    schemas_by_id[record.id] = record
-        pending, indexes = None, []
-
-    with open(path, "rb") as f:
-        reader = StreamReader(f, skip_magic=False, emit_chunks=True)
-        try:
-            for record in reader.records:
-                if isinstance(record, MessageIndex):
-                    indexes.append(record)
-                    continue
-                take_chunk()
-                if isinstance(record, Chunk):
-                    pending = record
-                elif isinstance(record, Message):
-                    payloads.setdefault(record.channel_id, []).append(record.data)
-                    times.setdefault(record.channel_id, []).append(record.log_time)
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Schema):
-                    schemas_by_id[record.id] = record
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Attachment):
-                    attachments[record.name] = bytes(record.data)
-                elif isinstance(record, Footer):
-                    complete = True
-        except (McapError, struct.error, ValueError, EOFError, OSError, RuntimeError) as exc:
-            problems.append(f"file ends in the middle of a record ({type(exc).__name__}: {exc}); "
-                            "read every complete chunk before it")
-        except Exception as exc:  # decompression errors of a cut chunk come as library-specific types
-            problems.append(f"unreadable data after the last complete chunk ({type(exc).__name__}: {exc})")
-        try:
-            take_chunk()
-        except Exception as exc:
-            problems.append(f"the last chunk could not be decoded ({type(exc).__name__}: {exc})")
-    if not complete and not problems:
-        problems.append("file has no summary (the writer did not close it: killed or crashed)")
+    for offset, record in scan:
+        if isinstance(record, ChunkRecords):
+            try:
+                others, parts = _split_chunk(record)
+            except Exception as exc:  # noqa: BLE001 - indexes that do not fit the chunk's bytes
+                scan.damage(offset, f"the chunk at byte {offset} does not match its message indexes "
+                                    f"({type(exc).__name__}: {exc})")
+                break
+            for cid, payload, t in parts:
+                payloads.setdefault(cid, []).append(payload)
+                times.setdefault(cid, []).append(t)
+            for r in others:
+                if isinstance(r, Channel):
+                    channels[r.id] = r
+                elif isinstance(r, Schema):
+                    schemas_by_id[r.id] = r
+        elif isinstance(record, Message):
+            payloads.setdefault(record.channel_id, []).append(record.data)
+            times.setdefault(record.channel_id, []).append(record.log_time)
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Schema):
+            schemas_by_id[record.id] = record
+        elif isinstance(record, Metadata):
+            metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Attachment):
+            attachments[record.name] = bytes(record.data)
+    if scan.problem:
+        problems.append(f"{scan.problem}; read every complete record before it"
+                        + (" (the data section is whole: no message is missing)" if scan.data_complete else ""))
     result = metadata.get("result")
     if result is None and schemas.LOG_MARKER in metadata:
         problems.append("the run did not record how it ended (no 'result' metadata): it was cut short")
@@ -235,7 +351,8 @@ def read_log(path) -> RunLog:
                 [np.asarray(x, dtype=np.int64).reshape(-1) for x in times[cid]]).tolist()))
     events.sort(key=lambda e: e.t_ns)
     return RunLog(path=path, signals=signals, events=events, metadata=metadata, attachments=attachments,
-                  truncated=bool(problems), problems=problems, message_counts=counts)
+                  truncated=bool(problems), problems=problems, message_counts=counts,
+                  damaged_at=scan.damaged_at)
 
 
 # a message record: opcode (1), record length (8), channel id (2), sequence (4), log time (8),
@@ -256,27 +373,30 @@ def _decompress(chunk) -> bytes:
     raise ValueError(f"chunk compression {chunk.compression!r} is not supported")
 
 
-def _split_chunk(chunk, indexes, payloads, times) -> list:
+def chunk_records(data: bytes) -> list:
+    """The records in uncompressed chunk bytes, parsed by the ``mcap`` package (Schema, Channel, Message)."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import breakup_chunk
+    return breakup_chunk(Chunk(compression="", data=data, message_end_time=0, message_start_time=0,
+                               uncompressed_crc=0, uncompressed_size=len(data)))
+
+
+def _split_chunk(item: ChunkRecords) -> tuple[list, list]:
     """Cut a chunk into messages per channel: (n, size) blocks where messages have one size.
 
-    Returns the chunk's other records (schemas and channels, which a writer puts
-    in the chunk where they are first used), parsed by the ``mcap`` package.
+    Returns (others, parts): the chunk's other records (schemas and channels,
+    which a writer puts in the chunk where they are first used), and
+    (channel id, payload, log times) for its messages, where a payload is an
+    (n, size) uint8 block or one byte string. Messages of a channel whose
+    index is missing (cut off) are found by the ``mcap`` package's parser, in
+    the bytes no index covers.
     """
-    from mcap.records import Chunk, Message
-    from mcap.stream_reader import breakup_chunk
-    if not indexes:                      # the index after this chunk was cut off: the library walks it
-        others = []
-        for record in breakup_chunk(chunk):
-            if isinstance(record, Message):
-                payloads.setdefault(record.channel_id, []).append(record.data)
-                times.setdefault(record.channel_id, []).append(record.log_time)
-            else:
-                others.append(record)
-        return others
-    data = _decompress(chunk)
+    from mcap.records import Message
+    data = item.data
     raw = np.frombuffer(data, dtype=np.uint8)
+    parts = []
     covered = []                         # (start, end) of every indexed message record
-    for index in indexes:
+    for index in item.indexes:
         if not index.records:
             continue
         entries = np.array(index.records, dtype=np.int64)           # (n, 2): log time, offset
@@ -288,12 +408,10 @@ def _split_chunk(chunk, indexes, payloads, times) -> list:
         covered.append(np.stack([offsets, offsets + 9 + lengths], axis=1))
         cid = index.channel_id
         if np.all(sizes == sizes[0]):
-            block = raw[offsets[:, None] + _MESSAGE_DATA_AT + np.arange(sizes[0])]
-            payloads.setdefault(cid, []).append(block)
+            parts.append((cid, raw[offsets[:, None] + _MESSAGE_DATA_AT + np.arange(sizes[0])], entries[:, 0]))
         else:
-            payloads.setdefault(cid, []).extend(
-                data[o + _MESSAGE_DATA_AT:o + _MESSAGE_DATA_AT + n] for o, n in zip(offsets.tolist(), sizes.tolist()))
-        times.setdefault(cid, []).append(entries[:, 0])
+            parts.extend((cid, data[o + _MESSAGE_DATA_AT:o + _MESSAGE_DATA_AT + n], t) for o, n, t in
+                         zip(offsets.tolist(), sizes.tolist(), entries[:, 0].tolist()))
     # the bytes no message covers hold the other records: let the library parse just those
     spans = np.concatenate(covered) if covered else np.zeros((0, 2), dtype=np.int64)
     spans = spans[np.argsort(spans[:, 0])]
@@ -302,10 +420,12 @@ def _split_chunk(chunk, indexes, payloads, times) -> list:
     others = []
     for a, b in zip(starts.tolist(), ends.tolist()):
         if b > a:
-            gap = Chunk(compression="", data=data[a:b], message_end_time=0, message_start_time=0,
-                        uncompressed_crc=0, uncompressed_size=b - a)
-            others.extend(breakup_chunk(gap))
-    return others
+            for record in chunk_records(data[a:b]):
+                if isinstance(record, Message):
+                    parts.append((record.channel_id, record.data, record.log_time))
+                else:
+                    others.append(record)
+    return others, parts
 
 
 def _rows(parts: list, n_fields: int) -> np.ndarray:

@@ -144,3 +144,29 @@ def test_a_chunk_whose_index_was_cut_off_is_still_read(tmp_path):
     n = len(log["plant"])
     assert n > 0 and log["plant"].t_ns[-1] >= second.message_end_time - 500_000
     np.testing.assert_array_equal(log["plant"].values, whole["plant"].values[:n])
+
+
+def test_a_chunk_cut_among_its_message_indexes_keeps_every_channel(tmp_path):
+    """Channels whose index after the chunk was cut off are found by parsing the chunk."""
+    from mcap.reader import make_reader
+    from mcap.records import MessageIndex
+    from mcap.stream_reader import StreamReader
+    path = tmp_path / "run.mcap"
+    run_recorded(path, duration_ns=2_000_000_000, chunk_size=32 * 1024)
+    with open(path, "rb") as f:
+        second = make_reader(f).get_summary().chunk_indexes[1]
+    end_of_chunk = second.chunk_start_offset + second.chunk_length
+    with open(path, "rb") as f:       # the first message index after the second chunk
+        f.seek(end_of_chunk)
+        first_index = next(StreamReader(f, skip_magic=True).records)
+        cut_at = f.tell()
+    assert isinstance(first_index, MessageIndex)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:cut_at])
+    log, whole = read_log(cut), read_log(path)
+    assert log.truncated and log.damaged_at == cut_at
+    for name in ("plant", "controller"):
+        n = len(log[name])
+        # both channels reach the second chunk's last messages (the controller's every 1 ms)
+        assert log[name].t_ns[-1] >= second.message_end_time - 1_000_000
+        np.testing.assert_array_equal(log[name].values, whole[name].values[:n])
