@@ -70,6 +70,8 @@ class RunReport:
     stop_reason: str | None
     truncated: bool
     problems: list[str]
+    #: byte offset where the file's damage begins; None when the file is whole
+    damaged_at: int | None
     modes: list[Mode]
     modes_infinite: bool
     desired_mode_index: int | None
@@ -111,6 +113,7 @@ class RunReport:
             "log": self.log,
             "truncated": self.truncated,
             "problems": self.problems,
+            "damaged_at_byte": self.damaged_at,
             "stop_reason": self.stop_reason,
             "legs": list(self.legs),
             "start": self.start.tolist(),
@@ -224,7 +227,7 @@ def analyze_run(data: RunData, *, phi_deg: float | None = None, geometry=DEFAULT
         final_position=P[-1].copy(), final_time_s=float(t[-1]), final_error_m=float(error[-1]),
         final_reference=np.asarray(final_reference, dtype=float), tolerance_m=data.tolerance,
         time_to_converge_s=time_to_converge(t, error, data.tolerance), stop_reason=data.stop_reason,
-        truncated=data.truncated, problems=data.problems, modes=modes, modes_infinite=infinite,
+        truncated=data.truncated, problems=data.problems, damaged_at=data.damaged_at, modes=modes, modes_infinite=infinite,
         desired_mode_index=desired, final_mode_index=final_index, final_mode_distance_m=final_dist,
         singularities=singularity_track(t, plant["q"], plant["u"], legs, geometry),
         controller_sigma_min=ctrl_sigma, accuracy_m=float(accuracy[0]), accuracy_at_goal_m=float(accuracy[1]),
@@ -245,6 +248,10 @@ def report_markdown(r: RunReport, figures=()) -> str:
         lines += [f"> **Truncated log.** {'; '.join(r.problems) or 'The file is incomplete.'} "
                   f"Everything below covers t = 0 to {r.final_time_s:.3f} s only: the final position is the "
                   "last one recorded, not necessarily the end of the run.", ""]
+    if r.damaged_at is not None:
+        from cosim.recording.recover import recover_command
+        lines += [f"> The file is damaged from byte {r.damaged_at} on, and Foxglove does not open it. "
+                  f"`{recover_command(r.log)}` writes a valid copy with every complete message.", ""]
     s = r.scenario
     noise = s.get("noise.kind", "none")
     if noise != "none":

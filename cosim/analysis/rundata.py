@@ -57,6 +57,9 @@ class RunData:
         From the "result" metadata; None when the log has none (truncated).
     truncated : bool
     problems : list of str
+    damaged_at : int or None
+        Byte offset where the file's damage begins (no footer, a cut record);
+        None when the file is whole, even if the run was cut short.
     """
 
     path: Path
@@ -69,6 +72,7 @@ class RunData:
     stop_reason: str | None
     truncated: bool
     problems: list[str]
+    damaged_at: int | None = None
 
     @property
     def legs(self) -> tuple[int, ...]:
@@ -135,7 +139,7 @@ def run_data(log) -> RunData:
     return RunData(path=Path(log.path), scenario=scenario, plant=plant, measurement=measurement,
                    reference=reference, controller=controller, events=events,
                    stop_reason=result.get("stop_reason"), truncated=bool(log.truncated),
-                   problems=list(log.problems))
+                   problems=list(log.problems), damaged_at=log.damaged_at)
 
 
 def load_run(path) -> RunData:

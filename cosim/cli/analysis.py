@@ -103,6 +103,10 @@ def _analyze(args) -> int:
     r = report
     if r.truncated:
         print(f"TRUNCATED LOG: {'; '.join(r.problems)}")
+    if r.damaged_at is not None:
+        from cosim.recording.recover import recover_command
+        print(f"Foxglove cannot open the damaged file; to write a valid copy with every complete message: "
+              f"{recover_command(r.log)}")
     print(f"run             {Path(r.log).name}: legs {','.join(map(str, r.legs))}, stop reason: "
           f"{r.stop_reason or 'unknown (no result record)'}")
     print(f"final position  {_point(r.final_position)} at t = {r.final_time_s:.3f} s")

@@ -83,6 +83,19 @@ def test_a_truncated_log_still_gives_a_report_marked_truncated(logs, tmp_path, c
     assert "Truncated log" in (tmp_path / "out" / "report.md").read_text()
 
 
+def test_analyze_of_a_damaged_log_suggests_its_recovery(logs, tmp_path, capsys):
+    cut = _cut(logs["legs13_goal"].path, tmp_path, fraction=0.7)
+    assert main(["analyze", str(cut), "--no-figures", "-o", str(tmp_path / "a")]) == 0
+    command = f"cosim log recover {cut} -o {tmp_path / 'cut.recovered.mcap'}"
+    assert command in capsys.readouterr().out and command in (tmp_path / "a" / "report.md").read_text()
+    assert main(["log", "recover", str(cut)]) == 0
+    capsys.readouterr()
+    # the recovered file is whole: still a run cut short, but nothing to recover
+    assert main(["analyze", str(tmp_path / "cut.recovered.mcap"), "--no-figures", "-o", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert "TRUNCATED LOG" in out and "cosim log recover" not in out
+
+
 def test_a_foreign_mcap_file_is_a_one_line_error_with_status_2(tmp_path, capsys):
     from mcap.writer import Writer
     other = tmp_path / "other.mcap"
