@@ -80,7 +80,8 @@ def layout(path) -> list[tuple[int, int, str]]:
             out.append((start, f.tell(), type(record).__name__))
             start = f.tell()
     size = Path(path).stat().st_size
-    out.append((start - 8 if start == size else start, size, "Magic"))
+    assert start == size - 8, "a whole file ends with its footer and the closing magic"
+    out.append((start, size, "Magic"))
     return out
 
 
@@ -225,6 +226,8 @@ def test_bad_input_is_one_line_with_status_2_and_nothing_is_overwritten(whole, t
         out, err = capsys.readouterr()
         assert out == "" and needle in err and err.count("\n") == 1 and "Traceback" not in err, (needle, err)
     assert existing.read_bytes() == b"keep me"
+    with pytest.raises(InputError, match="does not exist"):    # the same errors for a script
+        recover_log(tmp_path / "nope.mcap", tmp_path / "d.mcap")
     assert main(["log", "recover", str(damaged), "-o", str(damaged), "--force"]) == 2   # even with --force
     capsys.readouterr()
     assert damaged.stat().st_size == path.stat().st_size // 2
