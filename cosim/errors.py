@@ -14,7 +14,8 @@ where they are raised.
         ``ScenarioError``: a scenario or sweep file that does not validate.
         ``WiringError``: a system whose connections or rates do not fit.
         ``BadFMUError``: an FMU file that cannot be used (missing, corrupt,
-        model exchange only, no binary for this platform).
+        model exchange only, no binary for this platform, refused to load).
+        ``FMUSetupError``: an FMU refused its parameters when it was set up.
 
     ``RunError`` (also a ``RuntimeError``): something failed while running.
     The CLI exits with status 1.
@@ -55,6 +56,10 @@ class WiringError(InputError):
 
 class BadFMUError(InputError):
     """An FMU file that cannot be used here."""
+
+
+class FMUSetupError(InputError):
+    """An FMU refused the parameters or start values it was given (its log says why)."""
 
 
 class RunError(CosimError, RuntimeError):

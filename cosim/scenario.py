@@ -14,7 +14,7 @@ duration               simulated time (s)                                       
 lambda                 control gain (1/s)                                        5.0
 controller_period      sample period of the controller (s)                       0.001
 latency                computation delay of the controller, 0 <= L < period (s)  0.0
-plant_timestep         MuJoCo timestep (s)                                       0.0005
+plant_timestep         MuJoCo timestep, the plant FMU's communication step (s)  0.0005
 trajectory             "step" (goal at once) or "line" (straight line)           "step"
 trajectory_time        time to travel the line (s)                               duration/2
 noise.kind             "none", "white" (per sample) or "constant" (per run)      "none"
@@ -22,12 +22,17 @@ noise.angle_deg        half-angle of the direction error cone (deg)             
 noise.seed             seed of the noise generator                               0
 tolerance              final position error that counts as converged (m)         1e-4
 sigma_threshold        damping threshold of the controller (1/m)                 FMU default
-fmi_version            2 or 3: which build of the project's controller FMU       2
+fmi_version            2 or 3: which build of the project's FMUs                  2
 controller_fmu         path of another controller FMU with the same variables   project's
 scene_rate             rate of the 3D scene in the log (Hz)                      30
 output                 log path (relative to the working directory)              logs/NAME.mcap
 engine                 "auto", "compiled" or "python" (cosim.master.compiled)    "auto"
-plant.<name>           a plant parameter (cosim.plant.PlantParams)               —
+algorithm              "gauss-seidel" or "jacobi": how values cross at a point  "gauss-seidel"
+                         (cosim.master.system; jacobi is libcosim's coupling)
+plant.<name>           a parameter of the plant FMU (docs/plant.md), e.g.        —
+                         plant.servo_kv = 80, plant.eq_solref = [0.001, 1]
+limits.<signal>        [low, high] a signal must stay in, else the run stops     the workspace box,
+                         as diverged, e.g. "limits.plant.residual" = [0, 1e-3]    residual, tilt
 fault.target/input/    inject a bad value into an input from a time:             —
   time/value/mode        e.g. target = "controller", input = "u[1,1]"
 =====================  ========================================================  ===========
@@ -48,6 +53,15 @@ from cosim.errors import InputError, ScenarioError
 NS = 1_000_000_000
 
 _REQUIRED = ("start", "goal", "legs", "duration")
+
+#: what the divergence monitor checks unless a scenario says otherwise: signal -> (low, high, what)
+DEFAULT_LIMITS = {
+    "plant.P[1]": (-0.8, 0.8, "platform left the workspace"),
+    "plant.P[2]": (-0.8, 0.8, "platform left the workspace"),
+    "plant.P[3]": (-1.25, -0.2, "platform left the workspace"),
+    "plant.residual": (0.0, 1e-3, "loop-closure constraints blew up"),
+    "plant.tilt": (0.0, math.radians(5.0), "platform rotated"),
+}
 
 
 @dataclass(frozen=True)
@@ -75,8 +89,10 @@ class Scenario:
     scene_rate: float = 30.0
     output: str | None = None
     engine: str = "auto"
+    algorithm: str = "gauss-seidel"
     plant: dict = field(default_factory=dict)
     fault: dict = field(default_factory=dict)
+    limits: dict = field(default_factory=lambda: dict(DEFAULT_LIMITS))   # signal -> (low, high, what)
     source: str = ""            # the TOML text the scenario came from (for the log)
 
     # -- integer time -------------------------------------------------------------------
@@ -116,6 +132,9 @@ class Scenario:
             out[f"plant.{k}"] = v
         for k, v in self.fault.items():
             out[f"fault.{k}"] = v
+        for k, (low, high, _) in self.limits.items():
+            if DEFAULT_LIMITS.get(k, (None, None))[:2] != (low, high):
+                out[f"limits.{k}"] = [low, high]
         out["name"] = self.name
         return out
 
@@ -143,10 +162,10 @@ _KEYS = {
     "trajectory": "trajectory", "trajectory_time": "trajectory_time", "noise.kind": "noise_kind",
     "noise.angle_deg": "noise_angle_deg", "noise.seed": "noise_seed", "tolerance": "tolerance",
     "sigma_threshold": "sigma_threshold", "fmi_version": "fmi_version", "controller_fmu": "controller_fmu",
-    "scene_rate": "scene_rate", "output": "output", "engine": "engine",
+    "scene_rate": "scene_rate", "output": "output", "engine": "engine", "algorithm": "algorithm",
 }
 _FAULT_KEYS = ("target", "input", "time", "value", "mode")
-SCENARIO_KEYS = tuple(_KEYS) + tuple(f"fault.{k}" for k in _FAULT_KEYS) + ("plant.<parameter>",)
+SCENARIO_KEYS = tuple(_KEYS) + tuple(f"fault.{k}" for k in _FAULT_KEYS) + ("plant.<parameter>", "limits.<signal>")
 
 
 def _ns(seconds: float) -> int:
@@ -221,12 +240,14 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
     """Validate a nested mapping of scenario keys."""
     from cosim.kinematics import inverse_kinematics, parse_legs
     from cosim.master.execution import ENGINES
-    from cosim.master.measurement import NOISE_KINDS
+    from cosim.models.directions import KINDS as NOISE_KINDS
 
     flat = _flatten(data)
-    plant = {k[6:]: v for k, v in flat.items() if k.startswith("plant.")}
+    plant = _plant_parameters({k[6:]: v for k, v in flat.items() if k.startswith("plant.")})
     fault = {k[6:]: v for k, v in flat.items() if k.startswith("fault.")}
-    rest = {k: v for k, v in flat.items() if not (k.startswith("plant.") or k.startswith("fault."))}
+    limits = dict(DEFAULT_LIMITS)
+    limits.update(_limits({k[7:]: v for k, v in flat.items() if k.startswith("limits.")}))
+    rest = {k: v for k, v in flat.items() if not k.startswith(("plant.", "fault.", "limits."))}
     unknown = sorted(set(rest) - set(_KEYS)) + sorted(f"fault.{k}" for k in set(fault) - set(_FAULT_KEYS))
     if unknown:
         raise ScenarioError(f"unknown scenario key(s) {', '.join(unknown)}; valid: {', '.join(SCENARIO_KEYS)}")
@@ -266,11 +287,14 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
             raise ScenarioError(f"{key} must be a path string, got {v[attr]!r}")
     if v.get("trajectory", "step") not in ("step", "line"):
         raise ScenarioError(f"trajectory must be 'step' or 'line', got {v['trajectory']!r}")
+    from cosim.master.system import ALGORITHMS
+    if v.get("algorithm", "gauss-seidel") not in ALGORITHMS:
+        raise ScenarioError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {v['algorithm']!r}")
     if v.get("engine", "auto") not in ENGINES:
         raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {v['engine']!r}")
     if v.get("noise_kind", "none") not in NOISE_KINDS:
         raise ScenarioError(f"noise.kind must be one of {', '.join(NOISE_KINDS)}, got {v['noise_kind']!r}")
-    s = Scenario(name=name, plant=plant, fault=fault, source=source, **v)
+    s = Scenario(name=name, plant=plant, fault=fault, limits=limits, source=source, **v)
 
     # time base: everything on integer ns, the controller grid on the plant's
     for key, seconds in (("plant_timestep", s.plant_timestep), ("controller_period", s.controller_period),
@@ -298,6 +322,53 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
             if k not in s.fault:
                 raise ScenarioError(f"fault needs fault.target, fault.input and fault.time; missing fault.{k}")
     return s
+
+
+def _plant_parameters(given: dict) -> dict:
+    """``plant.*`` keys checked against the plant FMU's parameters (names, and numbers of the right kind)."""
+    if not given:
+        return {}
+    from cosim.models.quattro_mjcf import PHYSICS
+    valid = [k for k in PHYSICS]
+    out = {}
+    for key, value in given.items():
+        if key not in PHYSICS:
+            hint = {"start": "use the key start", "timestep": "use the key plant_timestep"}.get(key)
+            raise ScenarioError(f"unknown plant parameter plant.{key}" + (f" ({hint})" if hint else "")
+                                + f"; valid: {', '.join('plant.' + k for k in valid)}")
+        default = PHYSICS[key]
+        if key == "timestep":
+            raise ScenarioError("plant.timestep: use the key plant_timestep")
+        if isinstance(default, tuple):
+            if (not isinstance(value, (list, tuple)) or len(value) != len(default)
+                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value)):
+                raise ScenarioError(f"plant.{key} must be a list of {len(default)} numbers, got {value!r}")
+            out[key] = [float(x) for x in value]
+        elif isinstance(default, int):
+            out[key] = _integer(value, f"plant.{key}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ScenarioError(f"plant.{key} must be a finite number, got {value!r}")
+            out[key] = float(value)
+    return out
+
+
+def _limits(given: dict) -> dict:
+    """``limits."participant.output" = [low, high]`` -> {signal: (low, high, what)}."""
+    out = {}
+    for signal, value in given.items():
+        if "." not in signal:
+            raise ScenarioError(f"limits.{signal}: name a signal as participant.output, e.g. "
+                                f"\"limits.plant.residual\" = [0, 1e-3]")
+        try:
+            low, high = (float(x) for x in value)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"limits.{signal} must be [low, high], got {value!r}") from None
+        if math.isnan(low) or math.isnan(high) or low > high:
+            raise ScenarioError(f"limits.{signal} = [{low:g}, {high:g}] needs low <= high")
+        what = DEFAULT_LIMITS.get(signal, (None, None, ""))[2]
+        out[signal] = (low, high, what)
+    return out
 
 
 def _position(value, key):

@@ -1,21 +1,24 @@
-"""One run of the study: a scenario made into a system and stepped.
+"""One run of the study: a scenario made into a system of FMUs and stepped.
 
 The system (see docs/cosimulation.md for the picture)::
 
-    reference --u_d--> controller FMU --qdot_cmd--> plant (MuJoCo)
+    reference --u_d--> controller FMU --qdot_cmd--> plant FMU (MuJoCo)
                            ^   ^                      |  |
                            |   +------------q---------+  |
-                           +--u-- measurement <---u------+
+                           +--u-- measurement FMU <-u----+
 
-* plant: the MuJoCo Quattro, stepping at ``plant_timestep``;
-* measurement: normalised, optionally noisy leg directions, sampled at the
-  controller period (feedthrough: the sample at t_k sees the plant at t_k);
+* plant: the MuJoCo Quattro FMU (cosim.models.plant), communicating at its
+  physics step ``plant_timestep``, so every physics step is recorded;
+* measurement: the leg-direction FMU (cosim.models.directions): normalised,
+  optionally noisy directions, sampled at the controller period (direct
+  feedthrough: the sample at t_k sees the plant at t_k);
 * reference: desired leg directions u_d from the inverse kinematics of the
-  desired position, a step or a straight line, precomputed at the period;
-* controller: the FMU, stepping on the grid gcd(period, latency) so that
-  every sample and every output change falls on a communication point.
+  desired position, a step or a straight line, a table computed before the run;
+* controller: the controller FMU, stepping on the grid gcd(period, latency) so
+  that every sample and every output change falls on a communication point.
 
-This module knows the Quattro; the master it drives does not.
+This module knows the Quattro; the master it drives does not: the bounds the
+divergence monitor checks come from the scenario's ``[limits]``, as data.
 """
 from __future__ import annotations
 
@@ -27,18 +30,10 @@ import numpy as np
 
 from cosim.master import Connection, Execution, System
 from cosim.master.faults import InputFault
-from cosim.master.measurement import DirectionMeasurement
 from cosim.master.monitor import Bound, DivergenceMonitor
-from cosim.master.participant import Port, ports
+from cosim.master.participant import ports
 from cosim.master.sources import TableSource
 from cosim.scenario import Scenario
-
-#: the box the platform must stay in (m); beyond it the run has diverged
-WORKSPACE_BOX = ((-0.8, 0.8), (-0.8, 0.8), (-1.25, -0.2))
-#: loop-closure residual beyond which the plant's constraints have blown up (m)
-RESIDUAL_LIMIT_M = 1e-3
-#: platform rotation beyond which the rigid-platform model has broken down (rad)
-TILT_LIMIT_RAD = math.radians(5.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,9 +86,8 @@ def reference_table(s: Scenario):
     return times, np.concatenate([u_d.reshape(len(P), 12), P], axis=1)
 
 
-REFERENCE_PORTS = ports("u_d", "1", (4, 3), "desired leg direction") + (
-    Port("P_d.x", "m", "desired platform position"), Port("P_d.y", "m", "desired platform position"),
-    Port("P_d.z", "m", "desired platform position"))
+REFERENCE_PORTS = ports("u_d", "1", (4, 3), "desired leg direction") + ports("P_d", "m", 3,
+                                                                               "desired platform position")
 
 
 def controller_parameters(s: Scenario) -> dict:
@@ -105,21 +99,44 @@ def controller_parameters(s: Scenario) -> dict:
     return params
 
 
+def plant_parameters(s: Scenario) -> dict:
+    """The plant FMU's parameters of a scenario: start, physics step, and the ``plant.*`` keys."""
+    params = {f"start[{j + 1}]": float(v) for j, v in enumerate(s.start)}
+    params["timestep"] = s.plant_timestep
+    for key, value in s.plant.items():
+        if isinstance(value, (list, tuple)):
+            params.update({f"{key}[{k + 1}]": item for k, item in enumerate(value)})
+        else:
+            params[key] = value
+    return params
+
+
+def measurement_parameters(s: Scenario) -> dict:
+    from cosim.models.directions import KINDS
+    return {"kind": KINDS[s.noise_kind], "angle": math.radians(s.noise_angle_deg), "seed": s.noise_seed}
+
+
+def limits(s: Scenario) -> list[Bound]:
+    """The scenario's ``[limits]`` as bounds of the divergence monitor."""
+    out = []
+    for name, (low, high, what) in s.limits.items():
+        participant, output = name.split(".", 1)
+        out.append(Bound(participant, output, low, high, what))
+    return out
+
+
 def build(s: Scenario, *, record: bool = True, output: str | Path | None = None, quiet: bool = False):
     """The system, observers and manipulators of a scenario.
 
-    Returns (system, observers, manipulators, plant, log_path or None).
+    Returns (system, observers, manipulators, log_path or None).
     """
-    from cosim.models import ensure_fmu
     from cosim.master.fmu import FMUParticipant
-    from cosim.plant import QuattroPlant
+    from cosim.models import ensure_fmu
 
-    # the plant exchanges values on the controller's grid and runs the physics steps in between
-    # back to back (each still logged); the command only changes on that grid anyway
-    plant = QuattroPlant(start=s.start, params={**s.plant, "timestep_s": s.plant_timestep}, name="plant",
-                         substeps=s.controller_step_ns // s.plant_step_ns)
-    measurement = DirectionMeasurement(step_ns=s.period_ns, kind=s.noise_kind,
-                                       angle_rad=math.radians(s.noise_angle_deg), seed=s.noise_seed)
+    plant = FMUParticipant(ensure_fmu("quattro_mujoco", s.fmi_version, quiet=quiet), "plant",
+                           step_ns=s.plant_step_ns, parameters=plant_parameters(s))
+    measurement = FMUParticipant(ensure_fmu("leg_directions", s.fmi_version, quiet=quiet), "measurement",
+                                 step_ns=s.period_ns, parameters=measurement_parameters(s))
     times, rows = reference_table(s)
     reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
     fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu("quattro_vs", s.fmi_version, quiet=quiet)
@@ -133,20 +150,16 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     connections = []
     for i in range(1, 5):
         for j in range(1, 4):
-            connections.append(Connection("plant", f"u[{i},{j}]", "measurement", f"u[{i},{j}]"))
+            connections.append(Connection("plant", f"u[{i},{j}]", "measurement", f"u_true[{i},{j}]"))
             connections.append(Connection("measurement", f"u[{i},{j}]", "controller", f"u[{i},{j}]"))
             connections.append(Connection("reference", f"u_d[{i},{j}]", "controller", f"u_d[{i},{j}]"))
         connections.append(Connection("plant", f"q[{i}]", "controller", f"q[{i}]"))
         connections.append(Connection("controller", f"qdot_cmd[{i}]", "plant", f"qdot_cmd[{i}]"))
-    system = System([plant, measurement, reference, controller], connections)
+    system = System([plant, measurement, reference, controller], connections, algorithm=s.algorithm)
 
-    bounds = [Bound("plant", f"P.{axis}", lo, hi, "platform left the workspace")
-              for axis, (lo, hi) in zip("xyz", WORKSPACE_BOX)]
-    bounds += [Bound("plant", "residual", -1.0, RESIDUAL_LIMIT_M, "loop-closure constraints blew up"),
-               Bound("plant", "tilt", -1.0, TILT_LIMIT_RAD, "platform rotated")]
     # every 10 ms: a divergence is caught within a few periods, at a tenth of the cost of every
-    # sample; a NaN reaching the FMU or MuJoCo is an error there at once anyway
-    observers = [DivergenceMonitor(bounds, every_ns=max(s.period_ns, 10_000_000))]
+    # sample; a NaN reaching an FMU is an error there at once anyway
+    observers = [DivergenceMonitor(limits(s), every_ns=max(s.period_ns, 10_000_000))]
     manipulators = []
     if s.fault:
         f = s.fault
@@ -154,17 +167,18 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
                                        float(f.get("value", math.nan)), str(f.get("mode", "set"))))
     log_path = None
     if record:
-        from cosim.recording.recorder import Recorder
+        from cosim.recording.recorder import Recorder, scene_of
         log_path = Path(output) if output else s.output_path
-        attachments = [("controller/modelDescription.xml", "application/xml", controller.model_description_xml())]
+        attachments = [(f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml())
+                       for p in (plant, measurement, controller)]
         if s.source:
             attachments.insert(0, ("scenario.toml", "application/toml", s.source.encode()))
         metadata = {"scenario": s.as_dict()}
         if manipulators:
             metadata["faults"] = {f"fault{i}": m.describe() for i, m in enumerate(manipulators)}
-        observers.append(Recorder(log_path, metadata=metadata, attachments=attachments, scene=plant,
+        observers.append(Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
                                   scene_rate_hz=s.scene_rate))
-    return system, observers, manipulators, plant, log_path
+    return system, observers, manipulators, log_path
 
 
 def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: bool = False,
@@ -174,11 +188,11 @@ def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: 
     ``observers``: extra read-only observers (cosim.master.Observer), run before
     the recorder; e.g. the sweep's per-run metrics.
     """
-    system, built, manipulators, plant, log_path = build(s, record=record, output=output, quiet=quiet)
+    system, built, manipulators, log_path = build(s, record=record, output=output, quiet=quiet)
     observers = built[:1] + list(observers) + built[1:]      # monitor, the caller's, recorder
     execution = Execution(system, observers, manipulators, progress=progress, engine=s.engine)
     result = execution.run(s.duration_ns)
-    P = np.array([system.outputs[system.signal("plant", f"P.{a}")] for a in "xyz"])
+    P = np.array([system.outputs[system.signal("plant", f"P[{j}]")] for j in (1, 2, 3)])
     error = float(np.linalg.norm(P - np.array(s.goal)))
     converged = (not result.faulted) and bool(np.isfinite(error)) and error <= s.tolerance
     return RunSummary(scenario=s.name, legs=list(s.legs), goal=list(s.goal), final_position=P.tolist(),

@@ -1,4 +1,4 @@
-"""System files: any FMUs, and the project's participants, wired by name in TOML.
+"""System files: any FMUs, the project's among them, and tables, wired by name in TOML.
 
 A scenario (cosim.scenario) describes the study's one system. A system file
 describes any system the master can run, so a controller exported from
@@ -9,16 +9,21 @@ the first table::
     duration = 2.0                      # s, required
     output = "logs/mine.mcap"           # default logs/<file name>.mcap (relative to the working directory)
     engine = "auto"                     # "auto", "compiled" or "python" (cosim.master.compiled)
+    algorithm = "gauss-seidel"          # or "jacobi", how values cross (cosim.master.system)
     master_step = 0.001                 # s, optional: default the gcd of the steps
     connections = [
-        "plant.u[1,1] -> camera.u[1,1]",    # source.output -> target.input
+        "plant.q[1] -> controller.q[1]",    # source.output -> target.input
+        "plant.u -> camera.u_true",         # every element u[i,j] -> u_true[i,j]
         "camera -> controller",             # every input of controller named as an output of camera
     ]
 
+    [limits]                            # optional: [low, high] a signal must stay in
+    "plant.residual" = [0.0, 1e-3]
+
     [participants.controller]
-    fmu = "controller.fmu"              # FMI 2.0 or 3.0 co-simulation; relative to this file
-    step = 0.001
-    parameters = { lambda = 5.0 }       # start values, by variable name
+    fmu = "controller.fmu"              # FMI 2.0 or 3.0 co-simulation; relative to this file, or
+    step = 0.001                        # a project FMU by name: quattro_vs, quattro_mujoco,
+    parameters = { lambda = 5.0 }       # leg_directions (add _fmi3 for FMI 3.0); start values by name
 
     [participants.setpoint]
     constant = { "u_d[1,1]" = 0.49, "u_d[1,2]" = 0.19 }   # outputs held for the whole run
@@ -28,21 +33,14 @@ the first table::
     table = { time = [0.0, 0.5], x = [0.0, 1.0] }    # zero-order hold; a column per output
     step = 0.001
 
-    [participants.plant]
-    quattro = { start = [0.0, 0.0, -0.85], timestep = 0.0005 }   # the MuJoCo Quattro (cosim.plant);
-    step = 0.001                                                  # other keys are PlantParams
-
-    [participants.camera]
-    directions = { kind = "white", angle_deg = 0.01, seed = 3 }  # the measurement model
-    step = 0.001
-
-Each participant has exactly one kind key (``fmu``, ``constant``, ``table``,
-``quattro``, ``directions``) and a ``step``. Unknown keys, a second kind, a
-missing FMU, an unknown name in a connection (the error lists the valid ones)
-and steps that are not multiples of the master step are all bad input. Every
-output of every participant is recorded; every signal is checked for NaN and
-infinity every 10 ms of simulated time, and a non-finite one stops the run as
-diverged.
+Each participant has exactly one kind key (``fmu``, ``constant``, ``table``)
+and a ``step``. Unknown keys, a second kind, a missing FMU, an unknown name in
+a connection (the error lists the valid ones) and steps that are not multiples
+of the master step are all bad input. Every output of every participant is
+recorded (an FMU that ships ``resources/scene.json`` is drawn in 3D, as the
+plant FMU is); every signal is checked for NaN and infinity every 10 ms of
+simulated time, and a non-finite one, or one outside its ``[limits]``, stops the
+run as diverged.
 """
 from __future__ import annotations
 
@@ -55,8 +53,8 @@ import numpy as np
 from cosim.errors import InputError, ScenarioError
 from cosim.simulation import RunOutcome
 
-_TOP = ("duration", "output", "engine", "master_step", "connections", "participants")
-_KINDS = ("fmu", "constant", "table", "quattro", "directions")
+_TOP = ("duration", "output", "engine", "algorithm", "master_step", "connections", "limits", "participants")
+_KINDS = ("fmu", "constant", "table")
 _EXTRA = {"fmu": ("parameters",)}
 
 
@@ -110,6 +108,12 @@ def _participant(name: str, spec, base: Path):
         if not isinstance(params, dict):
             raise ScenarioError(f"{where}.parameters must be a table of name = value")
         path = Path(value) if Path(value).is_absolute() else base / value
+        if not path.exists():
+            from cosim.fmu.archive import project_fmu
+            named = project_fmu(value)
+            if named is not None:
+                from cosim.models import ensure_fmu
+                path = ensure_fmu(*named, quiet=True)
         return FMUParticipant(path, name, step_ns=step_ns, parameters=params)
     if not isinstance(value, dict) or not value:
         raise ScenarioError(f"{where}.{kind} must be a non-empty table")
@@ -131,25 +135,7 @@ def _participant(name: str, spec, base: Path):
         if not columns or rows.shape != (len(times), len(columns)):
             raise ScenarioError(f"{where}.table: every column must have as many values as time ({len(times)})")
         return TableSource(name, tuple(Port(k, "") for k in columns), times, rows, step_ns=step_ns)
-    if kind == "quattro":
-        from cosim.plant import QuattroPlant
-        from cosim.plant.participant import DEFAULT_START
-        options = dict(value)
-        start = options.pop("start", DEFAULT_START)
-        timestep = options.pop("timestep", 0.0005)
-        physics_ns = _seconds_ns(timestep, f"{where}.quattro.timestep")
-        if step_ns % physics_ns:
-            raise ScenarioError(f"{where}: step {spec['step']} s is not a multiple of quattro.timestep {timestep} s")
-        return QuattroPlant(start=start, params={**options, "timestep_s": timestep}, name=name,
-                            substeps=step_ns // physics_ns)
-    from cosim.master.measurement import DirectionMeasurement
-    options = dict(value)
-    unknown = sorted(set(options) - {"kind", "angle_deg", "seed", "n"})
-    if unknown:
-        raise ScenarioError(f"{where}.directions: unknown key(s) {', '.join(unknown)}; valid: kind, angle_deg, seed, n")
-    return DirectionMeasurement(step_ns=step_ns, kind=options.get("kind", "none"),
-                                angle_rad=math.radians(float(options.get("angle_deg", 0.0))),
-                                seed=int(options.get("seed", 0)), n=int(options.get("n", 4)), name=name)
+    raise AssertionError(kind)
 
 
 def _connections(items, participants: dict) -> list:
@@ -170,7 +156,38 @@ def _connections(items, participants: dict) -> list:
                 raise WiringError(f"connection {text!r}: {target} has no input named as an output of {source}")
             out += matched
         else:
-            out.append(Connection.parse(text))
+            c = Connection.parse(text)
+            out += _elementwise(c, participants) or [c]
+    return out
+
+
+def _elementwise(c, participants: dict) -> list | None:
+    """``a.u -> b.u_true``, where u is a block (ports u[...]) rather than a port: one connection per
+    element, same indices on both sides; None when ``c`` names ports."""
+    from cosim.errors import WiringError
+    src, dst = participants.get(c.source), participants.get(c.target)
+    if src is None or dst is None or "[" in c.output or "[" in c.input:
+        return None
+    outs = {p.name[len(c.output):] for p in src.outputs if p.name.startswith(c.output + "[")}
+    ins = {p.name[len(c.input):] for p in dst.inputs if p.name.startswith(c.input + "[")}
+    if not outs and not ins:
+        return None
+    if outs != ins:
+        raise WiringError(f"connection {c}: {c.source}.{c.output}[...] and {c.target}.{c.input}[...] do not have the "
+                          f"same elements ({len(outs)} and {len(ins)})")
+    from cosim.master import Connection
+    order = [p.name[len(c.output):] for p in src.outputs if p.name.startswith(c.output + "[")]
+    return [Connection(c.source, c.output + idx, c.target, c.input + idx) for idx in order]
+
+
+def _flat_limits(table: dict, prefix: str = "") -> dict:
+    """TOML reads "plant.residual" = [..] as a key and plant.residual = [..] as a table: both mean the signal."""
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(_flat_limits(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
     return out
 
 
@@ -204,7 +221,12 @@ def load(path, overrides=()):
     if engine != "python":
         from cosim.native import available
         available()       # build the kernel before the run, so its wall time is the run's
+    from cosim.scenario import _limits
+    limits = data.get("limits", {})
+    if not isinstance(limits, dict):
+        raise ScenarioError("limits must be a table of \"participant.output\" = [low, high]")
     settings = {"duration_ns": _seconds_ns(data["duration"], "duration"), "engine": engine,
+                "limits": _limits(_flat_limits(limits)),
                 "output": Path(data["output"]) if data.get("output") else Path("logs") / f"{path.stem}.mcap",
                 "name": path.stem}
     built = {}
@@ -213,7 +235,8 @@ def load(path, overrides=()):
             built[name] = _participant(name, spec, path.parent)
         connections = _connections(data.get("connections", []), built)
         master_ns = _seconds_ns(data["master_step"], "master_step") if "master_step" in data else None
-        system = System(list(built.values()), connections, master_step_ns=master_ns)
+        system = System(list(built.values()), connections, master_step_ns=master_ns,
+                        algorithm=data.get("algorithm", "gauss-seidel"))
     except BaseException:
         for p in built.values():
             p.terminate()
@@ -224,18 +247,26 @@ def load(path, overrides=()):
 def run(path, *, overrides=(), record: bool = True, output=None, progress=None) -> SystemSummary:
     """Run a system file; the summary says how it ended and holds every final output."""
     from cosim.master import Execution
-    from cosim.master.monitor import DivergenceMonitor
+    from cosim.master.monitor import Bound, DivergenceMonitor
     system, settings, text = load(path, overrides)
-    observers = [DivergenceMonitor(every_ns=max(system.master_step_ns, 10_000_000))]
+    bounds = [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in settings["limits"].items()]
+    try:
+        observers = [DivergenceMonitor(bounds, every_ns=max(system.master_step_ns, 10_000_000))]
+        for b in bounds:
+            system.signal(b.participant, b.output)        # a misspelt limit is bad input, before the run
+    except InputError:
+        for p in system.participants:
+            p.terminate()
+        raise
     log = None
     if record:
-        from cosim.recording.recorder import Recorder
+        from cosim.recording.recorder import Recorder, scene_of
         log = Path(output) if output else settings["output"]
         attachments = [("system.toml", "application/toml", text.encode())]
         for p in system.participants:
             if hasattr(p, "model_description_xml"):
                 attachments.append((f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml()))
-        scene = next((p for p in system.participants if hasattr(p, "body_poses")), None)
+        scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
         metadata = {"system": {"file": str(path), "duration_ns": settings["duration_ns"],
                                "engine": settings["engine"]}}
         try:

@@ -496,7 +496,8 @@ static bool check_all(fc_instance *x, const char *fn, const unsigned int vr[], s
  * fails (held outputs, for diagnosis) and the failure is the call's status */
 static fc_status before_read(fc_instance *x, const char *fn)
 {
-    if (x->mode != FC_MODE_STEP || !x->changed || !x->m->update)
+    /* in Initialization Mode too: calculated outputs follow the parameters and inputs set so far */
+    if (!(x->mode & (FC_MODE_STEP | FC_MODE_INITIALIZATION)) || !x->changed || !x->m->update)
         return FC_OK;
     fc_status rc = x->m->update(x, fn);
     if (rc <= FC_WARNING)
@@ -507,8 +508,8 @@ static fc_status before_read(fc_instance *x, const char *fn)
 static void after_set(fc_instance *x, const char *fn, const unsigned int vr[], size_t nvr, bool inputs,
                       fc_status *rc)
 {
+    x->changed = true;          /* inputs or parameters: what the outputs are computed from */
     if (inputs) {
-        x->changed = true;
         if (x->mode != FC_MODE_STEP)
             x->inputs_set = true;
         if (x->m->inputs_changed)

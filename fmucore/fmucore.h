@@ -92,8 +92,9 @@ typedef struct {
     fc_status (*instantiate)(fc_instance *x);
     /* fmiExitInitializationMode: parameters are final; validate them and set the model up. */
     fc_status (*exit_initialization)(fc_instance *x);
-    /* Outputs are about to be read after inputs were set or a step was taken (x->changed): bring
-     * them up to date (direct feedthrough, lazy output computation). */
+    /* Outputs are about to be read, in Initialization or Step Mode, after inputs or parameters were
+     * set or a step was taken (x->changed): bring them up to date (direct feedthrough, lazy output
+     * computation, outputs calculated from the parameters in Initialization Mode). */
     fc_status (*update)(fc_instance *x, const char *fn);
     /* Advance from t by h (s). Required for Co-Simulation. */
     fc_status (*do_step)(fc_instance *x, double t, double h, fc_step_result *result);

@@ -66,10 +66,12 @@ def test_every_message_decodes_and_every_schema_is_known(sim1_logs):
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
         assert counts == {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
         attachments = {a.name for a in reader.iter_attachments()}
-        assert attachments == {"scenario.toml", "controller/modelDescription.xml"}
+        assert attachments == {"scenario.toml"} | {f"{p}/modelDescription.xml"
+                                                   for p in ("plant", "measurement", "controller")}
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert len(meta["participant.controller"]["fmu.sha256"]) == 64
-    assert meta["participant.controller"]["fmu.guid"]
+    for p in ("plant", "measurement", "controller"):
+        assert len(meta[f"participant.{p}"]["fmu.sha256"]) == 64
+        assert meta[f"participant.{p}"]["fmu.guid"]
     assert json.loads(meta["scenario"]["legs"]) == [1, 3]
     assert "numpy" in meta["versions"] and "git_revision" in meta["quattro_cosim"]
 
@@ -229,10 +231,14 @@ def test_the_log_holds_exactly_the_values_the_participants_exchanged(tmp_path):
             self.times.append(t_ns)
 
     s = scenario.load(SIM1["12"], ["duration=0.4"])
-    system, observers, manipulators, _, path = simulation.build(s, output=tmp_path / "x.mcap", quiet=True)
+    system, observers, manipulators, path = simulation.build(s, output=tmp_path / "x.mcap", quiet=True)
     capture = Capture()
     Execution(system, observers[:1] + [capture] + observers[1:], manipulators).run(s.duration_ns)
     plant = read_log(path)["plant"]
     index = np.searchsorted(plant.t_ns, capture.times)
     assert np.array_equal(plant.t_ns[index], capture.times)
-    assert plant.values[index].tobytes() == np.array(capture.rows).tobytes()   # bit for bit
+    # the channel holds every output but the body poses, which draw the scene (/tf)
+    names = [p.name for p in system.by_name["plant"].outputs]
+    kept = [i for i, n in enumerate(names) if not n.startswith("body_pose[")]
+    assert plant.ports == [names[i] for i in kept]
+    assert plant.values[index].tobytes() == np.array(capture.rows)[:, kept].tobytes()   # bit for bit

@@ -37,12 +37,12 @@ def test_the_quattro_loop_as_a_system_file_matches_the_scenario(tmp_path):
     summary = systemfile.run(SYSTEMS / "quattro_sim1.toml", overrides=["duration=0.5"], record=False)
     s = scenario.load(ROOT / "scenarios" / "sim1_legs13.toml", ["duration=0.5"])
     reference = simulation.run(s, record=False, quiet=True)
-    P = [summary.final_outputs["plant"][f"P.{a}"] for a in "xyz"]
+    P = [summary.final_outputs["plant"][f"P[{j}]"] for j in (1, 2, 3)]
     assert np.allclose(P, reference.final_position, rtol=0, atol=1e-12)
     # and a parameter reached through --set style overrides changes the run
     slower = systemfile.run(SYSTEMS / "quattro_sim1.toml", record=False,
                             overrides=["duration=0.5", "participants.controller.parameters.lambda=2.0"])
-    P2 = [slower.final_outputs["plant"][f"P.{a}"] for a in "xyz"]
+    P2 = [slower.final_outputs["plant"][f"P[{j}]"] for j in (1, 2, 3)]
     goal = np.array(s.goal)
     assert np.linalg.norm(np.array(P2) - goal) > np.linalg.norm(np.array(P) - goal)
 
@@ -67,10 +67,13 @@ _FMU = "fmu = '{fmu}'\nstep = 0.001\n"
      WiringError, "no participant 'd'"),
     ("duration = 1.0\nmaster_step = 0.001\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.0015\n",
      WiringError, "not an integer multiple"),
-    ("duration = 1.0\n[participants.p]\nquattro = {start = [0.0, 0.0, -0.85], timestep = 0.0003}\nstep = 0.001\n",
-     ScenarioError, "not a multiple of quattro.timestep"),
-    ("duration = 1.0\n[participants.p]\nquattro = {start = [0.0, 0.0, -3.0]}\nstep = 0.001\n",
-     InputError, ""),
+    # the plant FMU refuses a start out of reach when it is set up
+    ("duration = 1.0\n[participants.p]\nfmu = 'quattro_mujoco'\nstep = 0.001\nparameters = {'start[3]' = -3.0}\n",
+     InputError, "out of reach of leg 1"),
+    ("duration = 1.0\nconnections = ['a.x -> b.u_true']\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n"
+     "[participants.b]\nfmu = 'leg_directions'\nstep = 0.001\n", WiringError, "do not have the same elements"),
+    ("duration = 1.0\n[limits]\n'a.y' = [0, 1]\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n",
+     WiringError, "a has no output 'y'; valid: x"),
     ("duration = 1.0\nengine = 'fast'\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
      "engine must be one of"),
 ])
@@ -81,6 +84,17 @@ def test_bad_system_files_are_bad_input(tmp_path, fmus, text, error, fragment):
         systemfile.run(path, record=False)
     assert fragment in str(info.value) and "\n" not in str(info.value)
     assert isinstance(info.value, InputError)
+
+
+def test_a_plant_step_that_is_not_whole_physics_steps_fails_at_once(tmp_path):
+    """A system file may give the plant FMU any step: the FMU refuses the first one that does not
+    fit its timestep, at t = 0, with its reason (a scenario checks it before the run, exit 2)."""
+    path = tmp_path / "p.toml"
+    path.write_text("duration = 1.0\n[participants.p]\nfmu = 'quattro_mujoco'\nstep = 0.001\n"
+                    "parameters = {timestep = 0.0003}\n")
+    summary = systemfile.run(path, record=False)
+    assert summary.faulted and summary.sim_time_s == 0.0
+    assert "not a whole number of physics steps (timestep 0.0003 s)" in summary.stop_reason
 
 
 def test_a_non_finite_signal_stops_a_system_run_as_diverged_with_exit_1(tmp_path):

@@ -74,6 +74,8 @@ static fc_status inputs_changed(fc_instance *x)
 static fc_status update(fc_instance *x, const char *fn)
 {
     char reason[400];
+    if (x->mode != FC_MODE_STEP)   /* no sample before Step Mode: the outputs are "no result yet" */
+        return FC_OK;
     int rc = qvs_sampler_before_read(&SELF(x)->sampler, VALUES(x), reason, sizeof reason);
     show(x);
     if (rc == QVS_SAMPLER_OK)

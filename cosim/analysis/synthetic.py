@@ -36,19 +36,20 @@ from cosim.kinematics import (DEFAULT_GEOMETRY, error_matrices, first_order, int
 from cosim.master import Execution, Port, System, ports
 from cosim.master.sources import TableSource
 
-#: the plant's output ports (a copy of cosim.plant.participant.OUTPUTS, which needs MuJoCo to import;
-#: tests/analysis compare the two when MuJoCo is there)
+#: the plant FMU's output ports that a log's /plant channel holds (cosim.models.plant; tests/analysis compare)
 PLANT_PORTS: tuple[Port, ...] = (
     ports("q", "rad", 4, "motor angle q_i (eq. 2)")
     + ports("qdot", "rad/s", 4, "motor rate")
-    + ports("tau", "N m", 4, "drive torque applied to motor i")
-    + tuple(Port(f"P.{c}", "m", "controlled point P, base frame") for c in "xyz")
-    + tuple(Port(f"quat.{c}", "", "platform orientation relative to its initial one") for c in "wxyz")
+    + ports("tau", "N.m", 4, "drive torque applied to motor i")
+    + ports("P", "m", 3, "controlled point P, base frame")
+    + ports("quat", "", 4, "platform orientation relative to its initial one")
     + (Port("tilt", "rad", "rotation angle of the platform from its initial orientation"),)
     + ports("u", "", (4, 3), "leg direction u_i (eq. 10), base frame")
     + (Port("residual", "m", "largest loop-closure constraint violation"),)
+    + ports("drive_rate", "rad/s", 4, "rate drive i followed")
+    + ports("drive_offset", "rad", 4, "reference angle of drive i minus its start angle")
 )
-#: the controller FMU's outputs (cosim/fmu/description.py)
+#: the controller FMU's outputs (cosim.models.controller)
 CONTROLLER_PORTS: tuple[Port, ...] = (
     ports("qdot_cmd", "rad/s", 4, "commanded velocity of actuator i (eq. 18)")
     + ports("e", "", (4, 3), "error of leg i (eq. 15)")
@@ -56,8 +57,9 @@ CONTROLLER_PORTS: tuple[Port, ...] = (
     + ports("tau_p", "m/s", 3, "Cartesian command (eq. 17)")
     + (Port("sigma_min", "1/m", "smallest singular value of the stacked N^T"), Port("status", "", "0 ok"))
 )
-#: the measurement model's outputs (cosim.master.measurement.DirectionMeasurement)
-MEASUREMENT_PORTS: tuple[Port, ...] = ports("u", "1", (4, 3), "measured unit leg direction")
+#: the measurement FMU's outputs (cosim.models.directions)
+MEASUREMENT_PORTS: tuple[Port, ...] = (ports("u", "", (4, 3), "measured unit leg direction")
+                                       + ports("angle_error", "rad", 4, "angle of the measurement error"))
 
 
 @dataclass(frozen=True)
@@ -171,7 +173,7 @@ def write_synthetic_log(path, *, start=(0.1, 0.04, -0.93), goal=(0.0, -0.25, -0.
     tau = 10.0 * np.cos(q) + 0.5 * qdot                     # a made-up smooth load (N m)
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (n_plant, 1))
     plant_rows = np.concatenate([q, qdot, tau, P, quat, np.zeros((n_plant, 1)), u.reshape(n_plant, 12),
-                                 np.full((n_plant, 1), 1e-9)], axis=1)
+                                 np.full((n_plant, 1), 1e-9), qdot, q - q[:1]], axis=1)
 
     n_ctrl = s.duration_ns // s.period_ns + 1
     t_ctrl = np.arange(n_ctrl, dtype=np.int64) * s.period_ns
@@ -185,7 +187,8 @@ def write_synthetic_log(path, *, start=(0.1, 0.04, -0.93), goal=(0.0, -0.25, -0.
     sigma = np.linalg.svd(NT, compute_uv=False)[:, -1]
     ctrl_rows = np.concatenate([qcdot, e.reshape(n_ctrl, 12), np.linalg.norm(e, axis=-1), Pcdot,
                                 sigma[:, None], np.zeros((n_ctrl, 1))], axis=1)
-    meas_rows = (uc / np.linalg.norm(uc, axis=-1, keepdims=True)).reshape(n_ctrl, 12)
+    meas_rows = np.concatenate([(uc / np.linalg.norm(uc, axis=-1, keepdims=True)).reshape(n_ctrl, 12),
+                                np.zeros((n_ctrl, 4))], axis=1)
 
     fail_ns = None if fail_at_s is None else int(round(fail_at_s * 1e9))
     participants = [

@@ -2,34 +2,32 @@
 
 Execution runs a system on this engine when every participant has a compiled
 form (``participant.compiled()`` returns a :class:`CompiledForm`: FMUs with
-real ports, the MuJoCo plant, the measurement model, tables), no manipulator
-alters signals, and every observer can either take the exchanged values in
-blocks (``sample_block``) or needs the live system only every so often
+Float64 inputs and Float64 or Int32 outputs, tables), no manipulator alters
+signals, and every observer can either take the exchanged values in blocks
+(``sample_block``) or needs the live system only every so often
 (``sample_every_ns``). Otherwise, and when the kernel cannot be built, the
-Python engine runs, and the run says why.
+Python engine runs, and the run says why. The kernel knows only FMI and
+tables: nothing of what the FMUs model.
 
 What is the same. The kernel (cosim/native/kernel.c) executes the three
 passes of cosim.master.system per master step in the same order, on the same
-output buffer, and its participants do the same arithmetic as their Python
-methods (the tests compare the two engines signal by signal). Observers see
-every exchange: block observers get the outputs of each exchange as one row,
-in time order; others are called live at their times, with the system in the
-state of that exchange, as in the Python loop.
+output buffer, calling the same FMU functions as the Python loop (the tests
+compare the two engines signal by signal). Observers see every exchange:
+block observers get the outputs of each exchange as one row, in time order;
+others are called live at their times, with the system in the state of that
+exchange, as in the Python loop.
 
 How the run is cut. From a complete exchange at step k the kernel runs n
 master steps (the steps, then passes 1-3 of the next exchange, whose outputs
 become a row for the observers) and returns after passes 1-2 of the last.
-A segment ends wherever Python has work: an observer's live time (the
-recorder's scene poses; not the divergence monitor, whose test the kernel
-makes, see ``CompiledLoop.set_check``), the progress callback, and at most
-every ``MAX_SEGMENT`` steps so that Ctrl-C is seen within a few milliseconds.
-At a segment's end the block observers get its exchanges but the last; then
-every participant's ``prepare(t_ns)`` runs (random numbers, log space), then
-pass 3 of the last exchange (an error in either is an error of
-that pass 3, as in the Python loop, and the exchange is not observed); then
-every observer sees the last exchange in its turn. So observers see what the
-Python loop shows them, when it shows it, and a run that fails or is stopped
-leaves the same log.
+A segment ends wherever Python has work: an observer's live time, the
+progress callback, and at most every ``MAX_SEGMENT`` steps so that Ctrl-C is
+seen within a few milliseconds. At a segment's end the block observers get
+its exchanges but the last; then pass 3 of the last exchange; then every
+observer sees the last exchange in its turn. A block observer that finds a
+reason to stop (the divergence monitor) names the exchange it stops at, and
+the observers after it see the rows up to that one only, so a run that fails
+or is stopped leaves the same log as on the Python loop.
 """
 from __future__ import annotations
 
@@ -52,7 +50,6 @@ class CompiledForm:
 
     kind : a cosim.native.structs K_* code
     state : the ctypes structure of that kind (its arrays kept alive by the participant)
-    prepare : t_ns -> None, Python's work before pass 3 of the exchange at t_ns (a segment's start)
     error : (code, t_ns) -> the exception for a kernel error code (S.E_*)
     start : () -> None, run once when the kernel takes the participant over (not when another
         participant's refusal sends the run to the Python engine: forms are made without side effects)
@@ -61,7 +58,6 @@ class CompiledForm:
 
     kind: int
     state: ctypes.Structure
-    prepare: Callable[[int], None] | None = None
     error: Callable[[int, int], Exception] | None = None
     start: Callable[[], None] | None = None
     finish: Callable[[], None] | None = None
@@ -150,41 +146,20 @@ class CompiledLoop:
         if self.lib.cosim_exchange(self._ref, k) != S.E_OK:
             raise self.failure()
 
-    def set_check(self, every_steps: int, index, low, high) -> bool:
-        """Let the kernel test finiteness and bounds every ``every_steps`` (an observer's compiled_check).
-
-        False (and no check) unless the stride is positive and index, low and high are
-        equally long, with indices into the output buffer.
-        """
-        index = np.ascontiguousarray(index, dtype=np.int64)
-        low, high = np.ascontiguousarray(low, dtype=float), np.ascontiguousarray(high, dtype=float)
-        n_out = len(self.system.outputs)
-        if (int(every_steps) < 1 or index.ndim != 1 or low.shape != index.shape or high.shape != index.shape
-                or (len(index) and (index.min() < 0 or index.max() >= n_out))):
-            return False
-        self._check = (index, low, high)
-        e = self.engine
-        e.check_stride, e.n_check = int(every_steps), len(self._check[0])
-        e.check_index, e.check_low, e.check_high = (S.i64ptr(self._check[0]) if len(self._check[0]) else None,
-                                                    S.dptr(self._check[1]), S.dptr(self._check[2]))
-        return True
-
     def inputs(self, k: int) -> None:
         """Pass 3 of the exchange at master step k; RunError from a participant on failure."""
         if self.lib.cosim_inputs(self._ref, k) != S.E_OK:
             raise self.failure()
 
-    def run(self, k0: int, n: int) -> tuple[int, bool]:
-        """Up to n steps from the complete exchange at k0 (cosim_run): (m, complete).
+    def run(self, k0: int, n: int) -> int:
+        """Up to n steps from the complete exchange at k0 (cosim_run): how many rows were written.
 
-        complete: a segment of m steps (m = n, or fewer where the divergence test
-        failed); ``self.rows[j]`` is the exchange at k0 + 1 + j for j < m - 1, the
-        one at k0 + m is in the system's output buffer, its pass 3 not yet run.
-        Otherwise an error stopped it after m rows (:meth:`failure`).
+        n (all done): ``self.rows[j]`` is the exchange at k0 + 1 + j for j < n - 1, the
+        one at k0 + n is in the system's output buffer, its pass 3 not yet run.
+        Fewer: an error stopped it after that many rows (:meth:`failure`).
         """
         self.engine.err_code = S.E_OK
-        m = int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
-        return m, m == n or self.engine.err_code == S.E_CHECK
+        return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
 
     def failure(self) -> Exception:
         e = self.engine

@@ -38,11 +38,17 @@ ENGINES = ("auto", "compiled", "python")
 
 
 class StopRun(Exception):
-    """Raised by an observer to end the run cleanly at the current step."""
+    """Raised by an observer to end the run cleanly.
 
-    def __init__(self, reason: str):
+    From ``sample`` it stops at the current exchange. From ``sample_block``,
+    ``at_ns`` names the exchange of the block it stops at (default: the last).
+    Observers after it in the list do not see that exchange.
+    """
+
+    def __init__(self, reason: str, at_ns: int | None = None):
         super().__init__(reason)
         self.reason = reason
+        self.at_ns = at_ns
 
 
 class Observer:
@@ -54,14 +60,15 @@ class Observer:
     On the compiled engine (cosim.master.compiled) an observer either takes the
     exchanges in blocks, by defining ``sample_block(t_ns, phases, rows)``
     (``rows`` (n, all outputs), a view valid during the call, in time order;
-    ``live_every_ns`` and ``sample_live(t_ns, phase)`` for what needs the live
-    system, such as the plant's poses), or is called live with ``sample`` at
-    its ``sample_every_ns``. An observer with neither needs every step live and
-    keeps the run on the Python engine. A live observer may also offer
-    ``compiled_check()`` -> (every_ns, index, low, high): the kernel then tests
-    finiteness and those bounds itself and calls ``sample`` only where a test
-    fails or a segment ends (the divergence monitor).
+    optionally ``live_every_ns`` and ``sample_live(t_ns, phase)`` for what needs
+    the live system), or is called live with ``sample`` at its
+    ``sample_every_ns``. An observer with neither needs every step live and
+    keeps the run on the Python engine. Observers that may stop a run
+    (``may_stop = True``, the divergence monitor) are called before the others,
+    on both engines.
     """
+
+    may_stop: bool = False
 
     sample_every_ns: int | None = None
 
@@ -133,7 +140,10 @@ class Execution:
         self.engine, self.engine_note = "python", ""
         self._interrupted_at = None
         self.system = system
-        self.observers = list(observers)
+        observers = list(observers)
+        # those that may stop the run first, so that no other has seen an exchange the run stops at
+        self.observers = ([o for o in observers if getattr(o, "may_stop", False)]
+                          + [o for o in observers if not getattr(o, "may_stop", False)])
         self.manipulators = list(manipulators)
         for m in self.manipulators:
             for name in m.targets:
@@ -246,27 +256,35 @@ class Execution:
         blocks = [obs for obs in self.observers if callable(getattr(obs, "sample_block", None))]
         # observers called live: each with its stride, in master steps
         live = []
-        checked = None       # one observer whose test the kernel makes (the divergence monitor)
         for obs in self.observers:
             every = getattr(obs, "live_every_ns", None) if obs in blocks else obs.sample_every_ns
             live.append((obs, max(1, int(every) // dt) if every else 0, obs in blocks))
-            check = getattr(obs, "compiled_check", None)
-            test = check() if checked is None and obs not in blocks and callable(check) else None
-            if test is not None:
-                every_ns, index, low, high = test
-                if every_ns > 0 and every_ns % dt == 0 and loop.set_check(every_ns // dt, index, low, high):
-                    checked = obs
-        # segments end where an observer needs the live system, except where the kernel checks for it
-        strides = ([s for obs, s, _ in live if s and obs is not checked]
-                   + ([self.progress_every] if self.progress is not None else []))
-        prepares = [f.prepare for f in loop.forms if f.prepare is not None]
+        # segments end where an observer needs the live system, and for the progress callback
+        strides = [s for _, s, _ in live if s] + ([self.progress_every] if self.progress is not None else [])
 
         def deliver(k_first, rows):
-            """Rows of the exchanges k_first, k_first + 1, ... to every block observer."""
-            if len(rows):
-                ks = np.arange(k_first, k_first + len(rows))
-                for obs in blocks:
-                    obs.sample_block(ks * dt, ks % H, rows)
+            """Rows of the exchanges k_first, k_first + 1, ... to every block observer, in their order.
+
+            An observer that stops the run names the exchange; the observers after it get the rows
+            before that one (as the Python loop, where it raises before they are called), and the
+            system shows that exchange's values.
+            """
+            if not len(rows):
+                return
+            ks = np.arange(k_first, k_first + len(rows))
+            t, phases = ks * dt, ks % H
+            for i, obs in enumerate(blocks):
+                try:
+                    obs.sample_block(t, phases, rows)
+                except StopRun as stop:
+                    j = int(np.searchsorted(t, stop.at_ns)) if stop.at_ns is not None else len(rows) - 1
+                    j = min(j, len(rows) - 1)
+                    for later in blocks[i + 1:]:
+                        if j:
+                            later.sample_block(t[:j], phases[:j], rows[:j])
+                    outputs[:] = rows[j]
+                    self._k, self._t = int(ks[j]), int(t[j])
+                    raise
 
         def instant(k, row, seen):
             """The exchange at k to every observer in their order, as the Python loop shows it."""
@@ -278,16 +296,10 @@ class Execution:
                     (obs.sample_live if is_block else obs.sample)(t, phase)
                     seen.add(id(obs))
 
-        def python_turn(k):
-            """Python's work before pass 3 at k, then pass 3; an error in either is one of that pass."""
-            for prep in prepares:
-                prep(k * dt)
-            loop.inputs(k)
-
         seen: set = set()
         loop.exchange(0)
         if n_steps and not self._interrupted:
-            python_turn(0)
+            loop.inputs(0)
         instant(0, outputs.copy(), seen)
         k = 0
         while k < n_steps:
@@ -297,22 +309,21 @@ class Execution:
             end = min(n_steps, k + MAX_SEGMENT)
             for s in strides:
                 end = min(end, (k // s + 1) * s)
-            done, complete = loop.run(k, end - k)
+            done = loop.run(k, end - k)
             seen = set()
-            if not complete:
+            if done < end - k:
                 # the rows written are complete exchanges; the failure was in the steps at
-                # k + done or in the exchange after them (err_k says which)
+                # k + done or in the exchange after them (err_k says which). An observer that
+                # stops the run in those rows stopped it first.
                 deliver(k + 1, loop.rows[:done])
                 self._k = int(loop.engine.err_k)
                 self._t = self._k * dt
                 raise loop.failure()
-            # a segment of `done` steps: it ends early where the kernel's divergence test failed,
-            # and its observer, called live there in its turn, says what failed
+            deliver(k + 1, loop.rows[:done - 1])
             k += done
             self._k, self._t = k, k * dt
-            deliver(k - done + 1, loop.rows[:done - 1])
             if k < n_steps and not self._interrupted:
-                python_turn(k)
+                loop.inputs(k)
             instant(k, outputs.copy(), seen)
             if self.progress is not None and k % self.progress_every == 0:
                 self.progress(k * dt)

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import BadFMUError, FMUError, InputError
+from cosim.errors import BadFMUError, FMUError, FMUSetupError, InputError
 from cosim.master.participant import Participant, Port
 
 _REAL = {"Real", "Float64", "Float32"}
@@ -221,24 +221,31 @@ class FMUParticipant(Participant):
         self.messages.append(f"[{label}] {text(category)}: {text(message)}")
 
     def initialize(self, start_ns: int) -> None:
+        """Instantiate, set the parameters, initialise. An FMU that refuses to instantiate is a
+        BadFMUError, one that refuses its parameters an FMUSetupError (both bad input, exit 2),
+        with what the FMU logged."""
         fmu = self._fmu
         t0 = start_ns / 1e9
         try:
             if self.fmi_version == "2.0":
                 fmu.instantiate(callbacks=self._logger(), loggingOn=True)
-                self._instantiated = True
+            else:
+                fmu.instantiate(loggingOn=True, logMessage=self._logger())
+        except Exception as exc:
+            raise BadFMUError(self._message("instantiation", start_ns, exc)) from None
+        self._instantiated = True
+        try:
+            if self.fmi_version == "2.0":
                 fmu.setupExperiment(startTime=t0)
                 self._set_start_values()
                 fmu.enterInitializationMode()
                 fmu.exitInitializationMode()
             else:
-                fmu.instantiate(loggingOn=True, logMessage=self._logger())
-                self._instantiated = True
                 self._set_start_values()
                 fmu.enterInitializationMode(startTime=t0)
                 fmu.exitInitializationMode()
         except Exception as exc:
-            raise self._error("initialisation", start_ns, exc) from None
+            raise FMUSetupError(self._message("initialisation", start_ns, exc)) from None
         self._component = fmu.component
         self._bind_calls()
         self._t_ns = start_ns
@@ -367,8 +374,11 @@ class FMUParticipant(Participant):
             self._unzipdir = None
 
     def _error(self, what: str, t_ns: int, exc: Exception) -> FMUError:
+        return FMUError(self._message(what, t_ns, exc))
+
+    def _message(self, what: str, t_ns: int, exc: Exception) -> str:
         log = "; ".join(self.messages) if self.messages else "no message logged"
-        return FMUError(f"{self.name}: {what} failed at t = {t_ns * 1e-9:.6f} s ({exc}); FMU log: {log}")
+        return f"{self.name}: {what} failed at t = {t_ns * 1e-9:.6f} s ({exc}); FMU log: {log}"
 
     def describe(self) -> dict:
         md = self.model_description
@@ -380,6 +390,14 @@ class FMUParticipant(Participant):
     def model_description_xml(self) -> bytes:
         with zipfile.ZipFile(self.path) as z:
             return z.read("modelDescription.xml")
+
+    def resource(self, name: str) -> bytes:
+        """A file of the FMU's resources/ folder; BadFMUError if it has none of that name."""
+        try:
+            with zipfile.ZipFile(self.path) as z:
+                return z.read(f"resources/{name}")
+        except KeyError:
+            raise BadFMUError(f"{self.path} has no resources/{name}") from None
 
 
 _FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}

@@ -1,11 +1,15 @@
 """A read-only observer that ends a run when signals leave their valid range.
 
-The master knows nothing of what the signals mean: the caller names the
-signals and their bounds (the scenario builder says "the platform must stay
-inside the workspace box, the loop-closure residual below 1 mm"). Every
-signal is also checked for NaN and infinity. Checks run every ``every_ns`` of
-simulated time, which bounds how late a divergence is caught while keeping the
-cost off most steps.
+The master knows nothing of what the signals mean: the caller declares, as
+data, which outputs must stay within which bounds (a scenario's ``[limits]``
+table: "the platform stays inside the workspace box, the loop-closure residual
+below 1 mm"). Every output of every participant is also checked for NaN and
+infinity. Checks run every ``every_ns`` of simulated time, which bounds how late
+a divergence is caught while keeping the cost off most steps.
+
+One test, in numpy, on rows of exchanged values: the Python engine hands it
+the exchange of the moment, the compiled engine a block of exchanges, and
+the run stops at the first exchange that fails, the same on both.
 """
 from __future__ import annotations
 
@@ -29,60 +33,59 @@ class Bound:
 
 
 class DivergenceMonitor(Observer):
-    """Stops the run on non-finite values or a signal out of bounds."""
+    """Stops the run on non-finite values or a signal out of bounds.
 
-    def __init__(self, bounds=(), every_ns: int = 10_000_000, norm_groups=()):
-        """
-        Parameters
-        ----------
-        bounds : iterable of Bound
-        every_ns : int
-            Simulated time between checks.
-        norm_groups : iterable of (participant, [outputs], max_norm, what)
-            The Euclidean norm of these signals must stay at most max_norm.
-        """
+    Parameters
+    ----------
+    bounds : iterable of Bound
+    every_ns : int
+        Simulated time between checks (a multiple of the master step).
+    """
+
+    may_stop = True
+
+    def __init__(self, bounds=(), every_ns: int = 10_000_000):
         self.bounds = list(bounds)
-        self.norm_groups = list(norm_groups)
         self.every_ns = int(every_ns)
-        self.sample_every_ns = self.every_ns       # the master calls sample() only this often
 
     def start(self, system: System, t_ns: int) -> None:
         self.system = system
+        self._dt = system.master_step_ns
+        self._stride = max(1, self.every_ns // self._dt)
         self.index = np.array([system.signal(b.participant, b.output) for b in self.bounds], dtype=np.intp)
-        self.low = np.array([b.low for b in self.bounds])
-        self.high = np.array([b.high for b in self.bounds])
-        self.groups = [(np.array([system.signal(p, o) for o in outs], dtype=np.intp), limit, what)
-                       for p, outs, limit, what in self.norm_groups]
-
-    def compiled_check(self):
-        """(every_ns, index (int64), low, high) for the compiled engine to check in C, or None.
-
-        The kernel tests the same conditions as :meth:`sample` at the same times
-        and, when one fails, stops so that :meth:`sample` runs live and says
-        what failed; the norm groups have no compiled form.
-        """
-        if self.groups:
-            return None
-        return self.every_ns, self.index.astype(np.int64), self.low, self.high
+        self.low = np.array([b.low for b in self.bounds], dtype=float)
+        self.high = np.array([b.high for b in self.bounds], dtype=float)
 
     def sample(self, t_ns: int, phase: int) -> None:
-        out = self.system.outputs
-        if not np.all(np.isfinite(out)):
-            bad = int(np.flatnonzero(~np.isfinite(out))[0])
-            raise StopRun(f"diverged: {self._name(bad)} is {out[bad]} at t = {t_ns * 1e-9:.4f} s")
-        if len(self.index):
-            values = out[self.index]
-            bad = np.flatnonzero((values < self.low) | (values > self.high))
-            if len(bad):
-                b = self.bounds[int(bad[0])]
-                v = values[int(bad[0])]
-                raise StopRun(f"diverged: {b.what or b.participant + '.' + b.output} "
-                              f"({b.participant}.{b.output} = {v:.6g}, valid [{b.low:g}, {b.high:g}]) "
-                              f"at t = {t_ns * 1e-9:.4f} s")
-        for index, limit, what in self.groups:
-            norm = float(np.linalg.norm(out[index]))
-            if norm > limit:
-                raise StopRun(f"diverged: {what} (norm {norm:.6g} > {limit:g}) at t = {t_ns * 1e-9:.4f} s")
+        # called at every exchange on the Python engine: the checks fall at the same exchanges
+        # as in sample_block, including the last one of a run
+        if (t_ns // self._dt) % self._stride == 0:
+            self._check(np.array([t_ns]), self.system.outputs[None, :])
+
+    def sample_block(self, t_ns: np.ndarray, phases: np.ndarray, rows: np.ndarray) -> None:
+        due = (t_ns // self._dt) % self._stride == 0
+        if due.any():
+            self._check(t_ns[due], rows[due])
+
+    def _check(self, t_ns: np.ndarray, rows: np.ndarray) -> None:
+        """Raise StopRun at the first row (in time) that fails."""
+        finite = np.isfinite(rows).all(axis=1)
+        values = rows[:, self.index]
+        inside = ((values >= self.low) & (values <= self.high)).all(axis=1) if len(self.index) else finite
+        ok = finite & inside
+        if ok.all():
+            return
+        r = int(np.argmin(ok))
+        t = int(t_ns[r])
+        row = rows[r]
+        if not finite[r]:
+            bad = int(np.flatnonzero(~np.isfinite(row))[0])
+            raise StopRun(f"diverged: {self._name(bad)} is {float(row[bad])} at t = {t * 1e-9:.4f} s", at_ns=t)
+        j = int(np.flatnonzero((values[r] < self.low) | (values[r] > self.high))[0])
+        b, v = self.bounds[j], float(values[r, j])
+        raise StopRun(f"diverged: {b.what or b.participant + '.' + b.output} "
+                      f"({b.participant}.{b.output} = {v:.6g}, valid [{b.low:g}, {b.high:g}]) "
+                      f"at t = {t * 1e-9:.4f} s", at_ns=t)
 
     def _name(self, flat: int) -> str:
         for name, slot in self.system.slots.items():

@@ -86,11 +86,6 @@ class Participant(ABC):
         """Parameters and provenance worth recording in a log's metadata (str -> str)."""
         return {}
 
-    # A participant that runs several internal steps per communication step may keep the
-    # outputs of each for the recorder, which then logs those instead of the exchanged ones:
-    #     keep_samples(on: bool)   start (with the current instant) or stop keeping samples
-    #     drain_samples() -> (t_ns (n,), rows (n, n_outputs))   every sample kept since the last call
-
     # helpers shared by implementations ---------------------------------------------------
     def port_index(self, name: str, *, output: bool = True) -> int:
         """Position of a port by name; an unknown name lists the valid ones."""

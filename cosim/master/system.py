@@ -28,6 +28,13 @@ Gauss-Seidel exchange ordered by direct feedthrough: a sampled controller
 with zero latency commands the plant over [t_k, t_k+1) with the result of the
 sample taken at t_k, as a real sampled loop does.
 
+``algorithm="jacobi"`` treats every participant as one without feedthrough:
+all outputs are read first (pass 1), then all inputs set (pass 3), as masters
+that transfer values after stepping every participant do (libcosim's
+fixed-step algorithm): a feedthrough participant's output then reaches its
+target one communication step later. It is there to compare with such
+masters, not for the study (docs/cosimulation.md).
+
 Values live in one float64 buffer holding every output of every participant;
 each participant's inputs are gathered from it with a precomputed index array
 into a preallocated buffer. Unconnected inputs keep the participant's initial
@@ -42,6 +49,9 @@ import numpy as np
 
 from cosim.errors import WiringError
 from cosim.master.participant import Participant, _summarise
+
+#: how values cross at a communication point (see the module docstring)
+ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
 @dataclass(frozen=True)
@@ -109,9 +119,14 @@ class System:
     connections : iterable of Connection or str
     master_step_ns : int, optional
         The master's step; default the gcd of the participants' steps.
+    algorithm : "gauss-seidel" (default) or "jacobi", see the module docstring
     """
 
-    def __init__(self, participants, connections=(), master_step_ns: int | None = None):
+    def __init__(self, participants, connections=(), master_step_ns: int | None = None,
+                 algorithm: str = "gauss-seidel"):
+        if algorithm not in ALGORITHMS:
+            raise WiringError(f"algorithm {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+        self.algorithm = algorithm
         participants = list(participants)
         if not participants:
             raise WiringError("a system needs at least one participant")
@@ -170,14 +185,15 @@ class System:
             slot.in_mask = idx >= 0
             slot.in_index = idx[slot.in_mask]
 
-        self.order = self._feedthrough_order()
+        jacobi = algorithm == "jacobi"
+        self.order = [p.name for p in participants] if jacobi else self._feedthrough_order()
         self.hyperperiod = math.lcm(*(s.stride for s in self.slots.values()))
         # per phase of the hyperperiod: (non-feedthrough slots, feedthrough slots in order)
         self.schedule = []
         for phase in range(self.hyperperiod):
             active = [self.slots[n] for n in self.order if phase % self.slots[n].stride == 0]
-            self.schedule.append(([s for s in active if not s.participant.feedthrough],
-                                  [s for s in active if s.participant.feedthrough]))
+            self.schedule.append(([s for s in active if jacobi or not s.participant.feedthrough],
+                                  [s for s in active if not jacobi and s.participant.feedthrough]))
 
     def _participant(self, name: str, connection: Connection) -> Participant:
         if name not in self.by_name:

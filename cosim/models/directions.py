@@ -28,10 +28,10 @@ def _spec() -> ModelSpec:
               "true direction of leg {i}, {axis} component (the plant's (C_i - B_i) / l2, base frame)", u0, dirs),
         Block("u", "Float64", "output", "discrete",
               "measured direction of leg {i}, {axis} component (unit vector, base frame)", u0, dirs,
-              depends=_own_leg),
+              depends=_own_leg, initial="calculated"),
         Block("angle_error", "Float64", "output", "discrete",
               "angle between the measured and the true direction of leg {i}", 0.0, (N_LEGS,), unit="rad",
-              depends=_own_leg),
+              depends=_own_leg, initial="calculated"),
         Block("kind", "Int32", "parameter", "fixed",
               "error model: 0 none, 1 white (a new error at every communication point), 2 constant (one "
               "rotation per leg for the run)", 0),

@@ -377,7 +377,8 @@ def scene(model: mujoco.MjModel) -> dict:
     """The 3D drawing of the robot, for a viewer: frames and the shapes fixed to them.
 
     Returns {"frames": [body names, in the order of the plant FMU's pose outputs],
-    "shapes": [{"name", "frame" (a body name, or "world"), "kind" ("capsule",
+    "pose_outputs": "body_pose" (the FMU's outputs body_pose[i,k] are frame i's x, y, z (m),
+    qw, qx, qy, qz), "shapes": [{"name", "frame" (a body name, or "world"), "kind" ("capsule",
     "cylinder", "box", "sphere"), "size" (full extents along the shape's local x,
     y, z in m; a capsule's or a cylinder's axis is z, a capsule's length includes
     its caps), "position" (m, in the frame), "orientation" (w, x, y, z), "rgba"}]}.
@@ -403,7 +404,7 @@ def scene(model: mujoco.MjModel) -> dict:
                        "position": [float(v) for v in model.geom_pos[gid]],
                        "orientation": [float(v) for v in model.geom_quat[gid]],
                        "rgba": [round(float(v), 4) for v in model.geom_rgba[gid]]})
-    return {"frames": list(MOVING_BODIES), "shapes": shapes}
+    return {"frames": list(MOVING_BODIES), "pose_outputs": "body_pose", "shapes": shapes}
 
 
 def scene_json(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY) -> str:

@@ -368,7 +368,7 @@ def _dependencies(spec: ModelSpec, v: ScalarOrArray, fmi_version: int, number) -
     b = v.block
     if b.depends is None:
         return ""
-    all_vars = spec.variables(fmi_version)
+    all_vars = [w for w in spec.variables(fmi_version) if not (fmi_version == 2 and w.causality == "independent")]
     if callable(b.depends):
         names = set(b.depends(v.element if v.element is not None else ()))
         chosen = [w for w in all_vars if w.name in names or (w.element is None and w.block.name in
@@ -407,7 +407,9 @@ def _model_description_2(spec: ModelSpec) -> str:
         ET.SubElement(files, "File", name=name)
     _head(spec, root, 2)
     mv = ET.SubElement(root, "ModelVariables")
-    variables = spec.variables(2)
+    # FMI 2 makes the independent variable optional and forbids it a start value, while FMI Library
+    # (inside libcosim and others) reports one without a start value as an error: leave it out
+    variables = [v for v in spec.variables(2) if v.block.causality != "independent"]
     index = {v.value_reference: n for n, v in enumerate(variables, start=1)}
     for v in variables:
         b = v.block

@@ -3,14 +3,12 @@ from __future__ import annotations
 
 import ctypes as c
 
-K_FMI2, K_FMI3, K_MUJOCO, K_DIRECTIONS, K_TABLE = 1, 2, 3, 4, 5
+K_FMI2, K_FMI3, K_TABLE = 1, 2, 5
 OP_GET, OP_GATHER, OP_SET, OP_STEP = 1, 2, 3, 4
-E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_WARNING, E_BAD_KIND, E_LOG_FULL, E_GET_INT, E_CHECK, E_REACH = range(11)
+E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_BAD_KIND, E_GET_INT = 0, 1, 2, 3, 4, 6, 8
 #: what each error code means, for messages
 ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep", E_TERMINATE: "terminate request",
-          E_WARNING: "a MuJoCo warning", E_BAD_KIND: "an unknown participant kind", E_LOG_FULL: "a full sample log",
-          E_GET_INT: "getting integer outputs", E_CHECK: "the divergence check",
-          E_REACH: "the drive reference leaving the workspace"}
+          E_BAD_KIND: "an unknown participant kind", E_GET_INT: "getting integer outputs"}
 
 _d = c.POINTER(c.c_double)
 _i64 = c.POINTER(c.c_int64)
@@ -22,28 +20,6 @@ class Fmu(c.Structure):
                 ("vr_in", c.c_void_p), ("n_in", c.c_int64), ("vr_out", c.c_void_p), ("n_out", c.c_int64),
                 ("out", _d), ("get_int_fn", c.c_void_p), ("vr_out_int", c.c_void_p), ("n_out_int", c.c_int64),
                 ("out_int", c.c_void_p), ("flags", c.c_bool * 3), ("last_time", c.c_double), ("t_ns", c.c_int64)]
-
-
-class Mujoco(c.Structure):
-    _fields_ = [("m", c.c_void_p), ("d", c.c_void_p), ("step1", c.c_void_p), ("step2", c.c_void_p),
-                ("sensordata", _d), ("nsens", c.c_int64), ("ctrl", _d), ("nctrl", c.c_int64),
-                ("in_map", _d), ("n_in", c.c_int64), ("map_start", _i64), ("map_col", _i64),
-                ("map_val", _d), ("n_rows", c.c_int64),
-                ("n_out", c.c_int64), ("i_quat", c.c_int64), ("i_angle", c.c_int64), ("i_gap", c.c_int64),
-                ("n_gaps", c.c_int64), ("work", _d), ("warnings", c.c_void_p), ("n_warnings", c.c_int64),
-                ("warning_stride", c.c_int64), ("substeps", c.c_int64), ("physics_step_ns", c.c_int64),
-                ("fresh", c.c_int32), ("out_valid", c.c_int32), ("keep", c.c_int32), ("pad", c.c_int32),
-                ("last_out", _d), ("log_out", _d), ("log_t", _i64), ("log_done", c.c_void_p),
-                ("log_n", c.c_int64), ("log_cap", c.c_int64), ("t_ns", c.c_int64),
-                ("resync_ns", c.c_int64), ("next_resync_ns", c.c_int64), ("act", _d), ("act_adr", c.c_int64 * 4),
-                ("pi8", _d), ("legs", c.c_double * 8), ("q0", c.c_double * 4), ("dr", c.c_double),
-                ("l1", c.c_double), ("l2", c.c_double), ("kk", c.c_double), ("ref_P", c.c_double * 3),
-                ("ref_act", c.c_double * 4), ("ref_Jp", c.c_double * 12)]
-
-
-class Directions(c.Structure):
-    _fields_ = [("n", c.c_int64), ("kind", c.c_int32), ("pad", c.c_int32), ("rot", _d), ("white", _d),
-                ("k", c.c_int64), ("base", c.c_int64), ("cap", c.c_int64), ("out", _d)]
 
 
 class Table(c.Structure):
@@ -63,9 +39,7 @@ class Engine(c.Structure):
     _fields_ = [("parts", c.POINTER(Part)), ("n_parts", c.c_int64), ("ops", c.POINTER(Op)),
                 ("sections", _i64), ("hyperperiod", c.c_int64), ("master_step_ns", c.c_int64),
                 ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64),
-                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64),
-                ("check_stride", c.c_int64), ("check_index", _i64), ("n_check", c.c_int64),
-                ("check_low", _d), ("check_high", _d)]
+                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64)]
 
 
 def declare(lib) -> None:
@@ -73,8 +47,7 @@ def declare(lib) -> None:
     from cosim.native import NativeUnavailable
     lib.cosim_sizeof.argtypes = [c.c_int32]
     lib.cosim_sizeof.restype = c.c_int64
-    for which, struct in ((-1, Engine), (-2, Part), (-3, Op), (K_FMI2, Fmu), (K_MUJOCO, Mujoco),
-                          (K_DIRECTIONS, Directions), (K_TABLE, Table)):
+    for which, struct in ((-1, Engine), (-2, Part), (-3, Op), (K_FMI2, Fmu), (K_TABLE, Table)):
         if lib.cosim_sizeof(which) != c.sizeof(struct):
             raise NativeUnavailable(f"the compiled engine's {struct.__name__} is {lib.cosim_sizeof(which)} bytes, "
                              f"its Python mirror {c.sizeof(struct)}: kernel.c and structs.py disagree")

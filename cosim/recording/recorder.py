@@ -1,11 +1,9 @@
 """The recorder: an observer that writes every signal of a run to MCAP.
 
 It only reads the master's output buffers. Each participant's outputs go to
-topic ``/<participant>`` at that participant's own rate (see
-cosim.recording.schemas for the encoding): its communication rate, or, for a
-participant that runs several internal steps per communication step and
-keeps their outputs (``keep_samples`` / ``drain_samples``: the plant's physics
-steps), every internal step.
+topic ``/<participant>`` at that participant's communication rate (see
+cosim.recording.schemas for the encoding); a plant FMU that communicates at
+its physics step is recorded at every physics step.
 
 Writing is batched. At a communication point the recorder only copies the
 outputs into preallocated arrays; every ``batch_s`` of simulated time (and
@@ -35,15 +33,46 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import InputError
+from cosim.errors import InputError, WiringError
 from cosim.master.compiled import MAX_SEGMENT
 from cosim.master.execution import Observer
 from cosim.recording import schemas
 from cosim.recording.sink import open_sink
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the recorder draws: ``participant``'s outputs ``pose_outputs`` carry, per frame of
+    ``description["frames"]``, x, y, z (m), qw, qx, qy, qz in the base frame, in that order;
+    ``description["shapes"]`` are fixed to the frames (cosim.models.quattro_mjcf.scene says how)."""
+
+    participant: str
+    pose_outputs: tuple[str, ...]
+    description: dict
+
+
+def scene_of(participant) -> Scene | None:
+    """The drawing a participant ships, or None: an FMU whose ``resources/scene.json`` has
+    ``frames``, ``shapes`` and ``pose_outputs`` (the block of outputs ``NAME[i,k]`` holding frame
+    i's pose, k = 1..7), as the plant FMU does (cosim.models.quattro_mjcf.scene)."""
+    from cosim.errors import BadFMUError
+    resource = getattr(participant, "resource", None)
+    if resource is None:
+        return None
+    try:
+        description = json.loads(resource("scene.json"))
+    except (BadFMUError, ValueError):
+        return None
+    prefix, frames = description.get("pose_outputs"), description.get("frames", [])
+    if not prefix or not frames:
+        return None
+    names = tuple(f"{prefix}[{i + 1},{k + 1}]" for i in range(len(frames)) for k in range(7))
+    return Scene(participant.name, names, description)
 
 
 class Recorder(Observer):
@@ -56,8 +85,8 @@ class Recorder(Observer):
     metadata : dict of name -> dict of str -> str
         Extra MCAP metadata records (the resolved scenario, versions, ...).
     attachments : iterable of (name, media_type, bytes)
-    scene : object with ``visual_bodies()`` and ``body_poses()``, optional
-        Source of the 3D drawing (the plant).
+    scene : Scene, optional
+        The 3D drawing (the plant's bodies and the outputs of their poses).
     scene_rate_hz : float
         Rate of ``/tf`` messages.
     participants : iterable of str, optional
@@ -105,34 +134,40 @@ class Recorder(Observer):
         dt = system.master_step_ns
         batch_stride = max(1, self.batch_ns // dt)
         recorded = [p for p in system.participants if self.only is None or p.name in self.only]
-        # one buffer per channel; per phase the (buffer, output view) pairs to copy
-        self._buffers, self._drained, self._channels = [], [], []
+        scene_cols = self._scene_columns(system)
+        # one buffer per channel; per phase the (buffer, columns) pairs to copy
+        self._buffers, self._channels = [], []
         self._by_phase = [[] for _ in system.schedule]
         for p in recorded:
-            index = sink.channel(f"/{p.name}", schemas.schema_name(p.name), schemas.ENCODING_SCHEMA,
-                                 schemas.message_definition(p.name, p.outputs).encode(), schemas.ENCODING_MESSAGE,
-                                 schemas.channel_metadata(p.outputs))
-            packed = np.dtype([("header", "V4"), ("values", "<f8", (len(p.outputs),))])
-            if callable(getattr(p, "drain_samples", None)):
-                p.keep_samples(True)
-                self._drained.append((p, index, packed))
-                continue
             slot = system.slots[p.name]
+            hidden = set(scene_cols.tolist()) if self.scene is not None and p.name == self.scene.participant else set()
+            keep = [i for i in range(slot.n_out) if slot.out_offset + i not in hidden]
+            kept_ports = [p.outputs[i] for i in keep]
+            index = sink.channel(f"/{p.name}", schemas.schema_name(p.name), schemas.ENCODING_SCHEMA,
+                                 schemas.message_definition(p.name, kept_ports).encode(), schemas.ENCODING_MESSAGE,
+                                 schemas.channel_metadata(kept_ports))
+            packed = np.dtype([("header", "V4"), ("values", "<f8", (len(kept_ports),))])
             # a batch is written at the first block end past its time (cosim.master.compiled)
             capacity = batch_stride // slot.stride + 2 + MAX_SEGMENT
-            buf = _Buffer(np.empty((capacity, len(p.outputs))), np.empty(capacity, dtype=np.int64), index, packed)
+            buf = _Buffer(np.empty((capacity, len(kept_ports))), np.empty(capacity, dtype=np.int64), index, packed)
+            cols = slot.out_offset + np.array(keep, dtype=np.intp)
+            # a slice where the kept outputs are contiguous (every project FMU): a view, not a gather
+            if len(cols) and cols[-1] - cols[0] + 1 == len(cols):
+                cols = slice(int(cols[0]), int(cols[-1]) + 1)
             self._buffers.append(buf)
-            self._channels.append((buf, slot.out_offset, slot.out_offset + slot.n_out, slot.stride))
-            view = system.output_view(p.name)
+            self._channels.append((buf, cols, slot.stride))
             for phase in range(len(system.schedule)):
                 if phase % slot.stride == 0:
-                    self._by_phase[phase].append((buf, view))
+                    self._by_phase[phase].append((buf, cols))
         if self.scene is not None:
-            sink.scene(list(self.scene.visual_bodies()))
-        self._scene_stride = max(1, round(1e9 / self.scene_rate_hz / dt)) if self.scene is not None else 0
+            sink.scene(self.scene.description)
+            self._scene_cols = scene_cols
+            self._scene_stride = max(1, round(1e9 / self.scene_rate_hz / dt))
+            self._scene_stride -= self._scene_stride % system.slots[self.scene.participant].stride
+            self._scene_stride = max(self._scene_stride, system.slots[self.scene.participant].stride)
+        else:
+            self._scene_stride = 0
         self._scene_times, self._scene_poses = [], []
-        # on the compiled engine the scene is drawn from the live plant: at these times
-        self.live_every_ns = self._scene_stride * dt if self._scene_stride else None
         self._batch_stride = batch_stride
         self._next_batch_k = batch_stride
         self._next_flush_ns = self.flush_every_ns
@@ -142,6 +177,17 @@ class Recorder(Observer):
             sink.attach(t_ns, name, media_type, data)
         self.event(t_ns, "info", f"run started: participants {', '.join(p.name for p in system.participants)}; "
                                  f"master step {dt} ns")
+
+    def _scene_columns(self, system) -> np.ndarray:
+        """Positions in the output buffer of the scene's pose outputs, frame by frame (n_frames * 7)."""
+        if self.scene is None:
+            return np.zeros(0, dtype=np.intp)
+        frames = self.scene.description.get("frames", [])
+        if len(self.scene.pose_outputs) != 7 * len(frames):
+            raise WiringError(f"the scene has {len(frames)} frames but {len(self.scene.pose_outputs)} pose outputs "
+                              "(7 per frame: x, y, z, qw, qx, qy, qz)")
+        return np.array([system.signal(self.scene.participant, name) for name in self.scene.pose_outputs],
+                        dtype=np.intp)
 
     def _write_metadata(self, system) -> None:
         from cosim import __version__
@@ -163,42 +209,44 @@ class Recorder(Observer):
 
     # -- the hot path -------------------------------------------------------------------
     def sample(self, t_ns: int, phase: int) -> None:
-        for buf, view in self._by_phase[phase]:
+        outputs = self.system.outputs
+        for buf, cols in self._by_phase[phase]:
             n = buf.n
-            buf.values[n] = view
+            buf.values[n] = outputs[cols]
             buf.times[n] = t_ns
             buf.n = n + 1
         k = self._k
         if self._scene_stride and k % self._scene_stride == 0:
             self._scene_times.append(t_ns)
-            self._scene_poses.append(self.scene.body_poses())
+            self._scene_poses.append(outputs[self._scene_cols].reshape(-1, 7))
         self._k = k + 1
         if self._k % self._batch_stride == 0:
             self._write_batch(t_ns)
 
     def sample_block(self, t_ns: np.ndarray, phases: np.ndarray, rows: np.ndarray) -> None:
         """The exchanges at ``t_ns`` (n,) as rows (n, all outputs) of the master's buffer, in time order."""
-        for buf, lo, hi, stride in self._channels:
+        for buf, cols, stride in self._channels:
             n = buf.n
             if stride == 1:
                 m = len(t_ns)
-                buf.values[n:n + m] = rows[:, lo:hi]
+                buf.values[n:n + m] = rows[:, cols]
                 buf.times[n:n + m] = t_ns
             else:
                 on = phases % stride == 0
                 m = int(np.count_nonzero(on))
-                buf.values[n:n + m] = rows[on, lo:hi]
+                buf.values[n:n + m] = rows[on][:, cols]
                 buf.times[n:n + m] = t_ns[on]
             buf.n = n + m
+        if self._scene_stride:
+            ks = np.arange(self._k, self._k + len(t_ns))
+            on = ks % self._scene_stride == 0
+            if on.any():
+                self._scene_times.extend(t_ns[on].tolist())
+                self._scene_poses.extend(rows[on][:, self._scene_cols].reshape(-1, len(self._scene_cols) // 7, 7))
         self._k += len(t_ns)
         if self._k >= self._next_batch_k:
             self._write_batch(int(t_ns[-1]))
             self._next_batch_k = (self._k // self._batch_stride + 1) * self._batch_stride
-
-    def sample_live(self, t_ns: int, phase: int) -> None:
-        """At ``live_every_ns``: the robot's pose for the scene."""
-        self._scene_times.append(t_ns)
-        self._scene_poses.append(self.scene.body_poses())
 
     def _write_batch(self, t_ns: int) -> None:
         """Pack everything buffered and hand it to the sink."""
@@ -207,10 +255,6 @@ class Recorder(Observer):
             if buf.n:
                 streams.append(_pack(buf.index, buf.times[:buf.n].copy(), buf.values[:buf.n], buf.packed))
                 buf.n = 0
-        for p, index, packed in self._drained:
-            times, rows = p.drain_samples()
-            if len(times):
-                streams.append(_pack(index, times, rows, packed))
         if streams or self._scene_times:
             self.messages += self._sink.batch(streams, self._scene_times, self._scene_poses)
             self._scene_times, self._scene_poses = [], []
@@ -235,8 +279,6 @@ class Recorder(Observer):
             self._sink.metadata("result", {"stop_reason": reason, "t_end_ns": str(t_ns),
                                            "messages": str(self.messages)})
         finally:
-            for p, _, _ in self._drained:
-                p.keep_samples(False)
             self._sink.close()
             self._sink = None
 

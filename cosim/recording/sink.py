@@ -59,11 +59,13 @@ class McapSink:
         self._logs.append((ch, ch.base.log))
         return len(self._logs) - 1
 
-    def scene(self, bodies: list) -> None:
-        """Set up /scene and /tf for these visual bodies (see Recorder)."""
+    def scene(self, description: dict) -> None:
+        """Set up /scene and /tf for a scene: {"frames": [...], "shapes": [...]} (cosim.recording.recorder.Scene)."""
         import foxglove.channels as fc
+        frames = list(description["frames"])
         self._scene = (fc.SceneUpdateChannel("/scene", context=self._ctx),
-                       fc.FrameTransformsChannel("/tf", context=self._ctx), bodies, _scene_update(bodies))
+                       fc.FrameTransformsChannel("/tf", context=self._ctx), frames,
+                       _scene_update(description["shapes"]))
         self._next_scene_refresh = 0
 
     def metadata(self, name: str, record: dict) -> None:
@@ -252,39 +254,37 @@ def open_sink(path: str, chunk_size: int, compression: str, mode: str = "auto"):
     return ProcessSink(path, chunk_size, compression, multiprocessing.get_context("fork"))
 
 
-def _scene_update(bodies):
-    """One frame-locked entity per body, drawn in the body's own frame."""
+def _scene_update(shapes):
+    """One frame-locked entity per frame, holding the shapes fixed to it, each at its pose in the frame."""
     from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity,
                                    SceneUpdate, SpherePrimitive, Vector3)
-    entities = []
-    for body in bodies:
-        rgba = body.get("rgba", (0.6, 0.6, 0.6, 1.0))
+    by_frame: dict[str, dict] = {}
+    for shape in shapes:
+        rgba = shape.get("rgba", (0.6, 0.6, 0.6, 1.0))
         color = Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
-        pos = body.get("offset", (0.0, 0.0, 0.0))
-        quat = body.get("offset_quat", (1.0, 0.0, 0.0, 0.0))
+        pos = shape.get("position", (0.0, 0.0, 0.0))
+        quat = shape.get("orientation", (1.0, 0.0, 0.0, 0.0))
         pose = Pose(position=Vector3(x=pos[0], y=pos[1], z=pos[2]),
                     orientation=Quaternion(x=quat[1], y=quat[2], z=quat[3], w=quat[0]))
-        size = body["size"]
-        kind = body["kind"]
-        prims = {}
-        if kind in ("capsule", "cylinder"):
-            prims["cylinders"] = [CylinderPrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
-                                                    bottom_scale=1.0, top_scale=1.0, color=color)]
-        elif kind == "sphere":
-            prims["spheres"] = [SpherePrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
-                                                color=color)]
+        size = Vector3(x=shape["size"][0], y=shape["size"][1], z=shape["size"][2])
+        prims = by_frame.setdefault(shape["frame"], {"cylinders": [], "spheres": [], "cubes": []})
+        if shape["kind"] in ("capsule", "cylinder"):
+            prims["cylinders"].append(CylinderPrimitive(pose=pose, size=size, bottom_scale=1.0, top_scale=1.0,
+                                                        color=color))
+        elif shape["kind"] == "sphere":
+            prims["spheres"].append(SpherePrimitive(pose=pose, size=size, color=color))
         else:
-            prims["cubes"] = [CubePrimitive(pose=pose, size=Vector3(x=size[0], y=size[1], z=size[2]),
-                                            color=color)]
-        entities.append(SceneEntity(frame_id=body["name"], id=body["name"], frame_locked=True, **prims))
-    return SceneUpdate(entities=entities)
+            prims["cubes"].append(CubePrimitive(pose=pose, size=size, color=color))
+    return SceneUpdate(entities=[SceneEntity(frame_id=frame, id=frame, frame_locked=True, **prims)
+                                 for frame, prims in by_frame.items()])
 
 
-def _transforms(bodies, poses, t_ns: int):
+def _transforms(frames, poses, t_ns: int):
+    """world -> each frame, from poses (n_frames, 7): x, y, z, qw, qx, qy, qz."""
     from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
     stamp = Timestamp(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
     return FrameTransforms(transforms=[
-        FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=body["name"],
+        FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=frame,
                        translation=Vector3(x=p[0], y=p[1], z=p[2]),
                        rotation=Quaternion(x=p[4], y=p[5], z=p[6], w=p[3]))
-        for body, p in zip(bodies, np.asarray(poses).tolist())])
+        for frame, p in zip(frames, np.asarray(poses).tolist())])

@@ -13,7 +13,7 @@ What the co-simulation adds to that, and the model with it:
   t_k + L (the FMU's latency);
 * the drives: the platform velocity v follows the commanded velocity c
   through the velocity servo, modelled as a first-order lag of time constant
-  tau_s measured on the plant (cosim.plant.SERVO_TIME_CONSTANT_S):
+  tau_s measured on the plant (cosim.models.servo.SERVO_TIME_CONSTANT_S):
   tau_s v' = c - v, and z' = v.
 
 The plant G(s) = 1 / (s (tau_s s + 1)) is discretised exactly over the two
@@ -173,5 +173,5 @@ def stability_limit(lam: float, latency_fraction: float = 0.0, servo_time_consta
 
 def default_servo_time_constant() -> float:
     """The plant's measured velocity-servo time constant (s)."""
-    from cosim.plant import SERVO_TIME_CONSTANT_S
+    from cosim.models.servo import SERVO_TIME_CONSTANT_S
     return float(SERVO_TIME_CONSTANT_S)

@@ -139,7 +139,7 @@ def _panel_rows(sweep, table) -> list[str]:
 def report_markdown(sweep, table, *, files=(), cluster=None, run_s=None, limits=(), plot_note=None) -> str:
     """sweep.md as text."""
     from cosim import __version__
-    from cosim.plant import SERVO_TIME_CONSTANT_S
+    from cosim.models.servo import SERVO_TIME_CONSTANT_S
     from cosim.provenance import git_revision
     lines = [f"# Sweep {sweep.name}", ""]
     base = sweep.base

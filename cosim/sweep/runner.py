@@ -6,9 +6,8 @@ computes the step figures (:mod:`cosim.sweep.metrics`) from the plant's
 signals at its physics rate, either
 
 * without a log: from a small observer (:class:`PlantTrace`) that keeps the
-  plant's physics-rate samples of ``P`` and ``qdot`` as they are produced
-  (the plant's ``keep_samples``/``drain_samples``, the path the recorder
-  uses), or
+  plant's physics-rate samples of ``P`` and ``qdot`` as they are exchanged
+  (the rows the recorder takes), or
 * with a log (``--logs``): from the MCAP file the run wrote, read back with
   :func:`cosim.analysis.rundata.load_run` (the same samples, float64 for
   float64, so the figures are identical).
@@ -49,38 +48,32 @@ RUN_COLUMNS = ("converged", "settling_time_s", "final_error_m", "overshoot_m", "
 
 
 class PlantTrace(Observer):
-    """Keeps the plant's ``P`` (m) and ``qdot`` (rad/s) at every physics step of a run.
+    """Keeps the plant's ``P`` (m) and ``qdot`` (rad/s) at every communication point of the plant.
 
-    Uses the plant's ``keep_samples``/``drain_samples`` (the recorder's path),
-    so it must not be combined with a recorder of the same plant. After the
-    run: ``t`` (n,) s, ``P`` (n, 3) m, ``qdot`` (n, 4) rad/s, the initial
-    instant included.
+    A block observer on the compiled engine (the rows the recorder takes), a
+    live one on the Python engine. After the run: ``t`` (n,) s, ``P`` (n, 3) m,
+    ``qdot`` (n, 4) rad/s, the initial instant included.
     """
 
-    def __init__(self, participant: str = "plant", drain_every_ns: int = 100_000_000):
+    def __init__(self, participant: str = "plant"):
         self.participant = participant
-        self.sample_every_ns = int(drain_every_ns)   # the master calls sample() that often: drain then
         self._times, self._rows = [], []
 
     def start(self, system, t_ns: int) -> None:
-        self.plant = system.by_name[self.participant]
-        names = [p.name for p in self.plant.outputs]
-        self._columns = np.array([names.index(f"P.{a}") for a in "xyz"]
-                                 + [names.index(f"qdot[{i}]") for i in range(1, 5)], dtype=np.intp)
-        self.plant.keep_samples(True)
+        self.system = system
+        self._columns = np.array([system.signal(self.participant, f"P[{j}]") for j in (1, 2, 3)]
+                                 + [system.signal(self.participant, f"qdot[{i}]") for i in range(1, 5)], dtype=np.intp)
+        self._stride = system.slots[self.participant].stride
 
     def sample(self, t_ns: int, phase: int) -> None:
-        self._drain()
+        if phase % self._stride == 0:
+            self._times.append(np.array([t_ns]))
+            self._rows.append(self.system.outputs[self._columns][None, :])
 
-    def stop(self, t_ns: int, reason: str) -> None:
-        self._drain()
-        self.plant.keep_samples(False)
-
-    def _drain(self) -> None:
-        times, rows = self.plant.drain_samples()
-        if len(times):
-            self._times.append(times)
-            self._rows.append(rows[:, self._columns])
+    def sample_block(self, t_ns, phases, rows) -> None:
+        on = phases % self._stride == 0
+        self._times.append(t_ns[on].copy())
+        self._rows.append(rows[on][:, self._columns])
 
     @property
     def t(self) -> np.ndarray:
@@ -176,8 +169,7 @@ def default_workers() -> int:
 def _warm_up() -> dict:
     """Import what a run needs in a worker, so the first point does not pay for it; report the worker."""
     import cosim
-    import cosim.simulation  # noqa: F401 - imports mujoco, fmpy, the master
-    import cosim.plant  # noqa: F401
+    import cosim.simulation  # noqa: F401 - imports fmpy, the master
     return {"cosim": str(Path(cosim.__file__).resolve().parent), "pid": os.getpid()}
 
 

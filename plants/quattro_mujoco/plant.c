@@ -393,9 +393,11 @@ static int check_warnings(fc_instance *x, const char *fn, const char *when)
 
 /* -------------------------------------------------------------------------- life cycle */
 
-static fc_status exit_initialization(fc_instance *x)
+/* The run from the parameters: checked, written into the model, the robot assembled at `start` with its
+ * feed-forward. At fmiExitInitializationMode, and when outputs are read in Initialization Mode (they are
+ * calculated from the parameters set so far). */
+static fc_status setup(fc_instance *x, const char *fn)
 {
-    const char *fn = x->fmi_version == 2 ? "fmi2ExitInitializationMode" : "fmi3ExitInitializationMode";
     quattro_mujoco_values *v = VALUES(x);
     plant *p = SELF(x);
     if (check_parameters(x, fn) != 0)
@@ -448,12 +450,21 @@ static fc_status exit_initialization(fc_instance *x)
     return FC_OK;
 }
 
+static fc_status exit_initialization(fc_instance *x)
+{
+    return setup(x, x->fmi_version == 2 ? "fmi2ExitInitializationMode" : "fmi3ExitInitializationMode");
+}
+
 /* the outputs from sensordata and the body poses of the current state */
 static fc_status update(fc_instance *x, const char *fn)
 {
-    (void)fn;
     quattro_mujoco_values *v = VALUES(x);
     plant *p = SELF(x);
+    if (x->mode == FC_MODE_INITIALIZATION) {
+        fc_status rc = setup(x, fn);
+        if (rc > FC_WARNING)
+            return rc;
+    }
     const double *s = p->d->sensordata;
     for (int i = 0; i < LEGS; i++) {
         v->q[i] = s[p->s_q + i];

@@ -179,15 +179,18 @@ def test_cli_default_output_is_next_to_the_log(logs, capsys):
 
 
 def test_synthetic_ports_are_those_of_the_real_participants():
-    from cosim.models.controller import SPEC
-    VARIABLES = SPEC.variables(2)
-    from cosim.master.measurement import DirectionMeasurement
-    outputs = [(v.name, v.unit or "") for v in VARIABLES if v.causality == "output"]
-    assert outputs == [(p.name, p.unit) for p in CONTROLLER_PORTS]
-    assert [p.name for p in DirectionMeasurement(1_000_000).outputs] == [p.name for p in MEASUREMENT_PORTS]
+    from cosim.models.controller import SPEC as controller
+    from cosim.models.directions import SPEC as directions
+
+    def outputs(spec, skip=""):
+        return [(v.name, v.unit or "") for v in spec.variables(2)
+                if v.causality == "output" and not (skip and v.name.startswith(skip))]
+    assert outputs(controller) == [(p.name, p.unit) for p in CONTROLLER_PORTS]
+    assert outputs(directions) == [(p.name, p.unit) for p in MEASUREMENT_PORTS]
     pytest.importorskip("mujoco")
-    from cosim.plant.participant import OUTPUTS
-    assert [(p.name, p.unit) for p in OUTPUTS] == [(p.name, p.unit) for p in PLANT_PORTS]
+    from cosim.models.plant import SPEC as plant
+    # a log's /plant channel: every output but the body poses, which go to /tf
+    assert outputs(plant, skip="body_pose[") == [(p.name, p.unit) for p in PLANT_PORTS]
 
 
 def test_a_line_run_cut_before_its_reference_ends_still_judges_against_the_goal(tmp_path):

@@ -29,9 +29,11 @@ def test_description_declares_the_table(fmus, version):
     md = read_model_description(str(fmus[version]))
     assert md.fmiVersion == f"{version}.0" and md.variableNamingConvention == "structured"
     assert md.guid == SPEC.token
-    assert [v.name for v in md.modelVariables] == [v.name for v in VARIABLES]
+    # FMI 2 leaves the independent variable out (FMI Library wants a start value FMI 2 forbids it)
+    declared = [v for v in VARIABLES if version == 3 or v.causality != "independent"]
+    assert [v.name for v in md.modelVariables] == [v.name for v in declared]
     units = {u.name for u in md.unitDefinitions}
-    for got, want in zip(md.modelVariables, VARIABLES):
+    for got, want in zip(md.modelVariables, declared):
         assert got.valueReference == want.value_reference
         assert got.type == (want.type if version == 3 else FMI2_TYPES[want.type])
         assert (got.causality, got.variability, got.unit) == (want.causality, want.variability, want.unit)

@@ -19,7 +19,7 @@ def test_info_lists_every_variable(fmus, capsys):
     status, out, err = run(capsys, "fmu", "info", "quattro_vs")
     assert status == 0 and not err
     for v in VARIABLES:
-        assert v.name in out
+        assert v.name in out or v.causality == "independent"     # FMI 2 leaves time out
     assert "FMI 2.0" in out and "rad/s" in out
 
 

@@ -58,16 +58,18 @@ def test_both_engines_record_the_same_run(tmp_path, overrides):
 
 
 @pytest.mark.parametrize("overrides, reason", [
-    # soft loop closures: the divergence monitor (its test made by the kernel, every 10 ms) stops the run
+    # soft loop closures: the divergence monitor (every 10 ms, on blocks of rows) stops the run
     (["plant.eq_solref=[0.05, 1.0]"], "diverged: loop-closure"),
-    # lambda = 3000 1/s on a 0.4 m step: the drive reference leaves the workspace at a re-sync (in pass 3)
-    (["lambda=3000"], "fault: the drive reference left the workspace"),
+    # lambda = 3000 1/s on a 0.4 m step: the plant FMU's drive reference leaves the workspace at a re-sync
+    (["lambda=3000"], "fault: plant: doStep failed"),
 ], ids=["monitor", "plant-resync"])
 def test_a_failing_run_stops_both_engines_at_the_same_instant_with_the_same_log(tmp_path, overrides, reason):
     summaries, logs = _pair(tmp_path, ["duration=0.5"] + overrides)
     py, c = summaries["python"], summaries["compiled"]
     assert py.faulted and c.faulted and c.stop_reason.startswith(reason)
     assert py.stop_reason == c.stop_reason and py.sim_time_s == c.sim_time_s > 0
+    if "doStep" in reason:
+        assert "the drive reference left the workspace" in c.stop_reason
     _assert_same_signals(logs["python"], logs["compiled"])
 
 
@@ -77,8 +79,8 @@ def test_an_fmu_error_mid_run_on_the_compiled_engine(tmp_path):
     for engine in ("python", "compiled"):
         s = scenario.load(SIM1, ["duration=0.5", "trajectory='line'", "trajectory_time=0.4",
                                  f"engine='{engine}'"])
-        system, observers, manipulators, _, path = simulation.build(s, output=tmp_path / f"{engine}.mcap",
-                                                                    quiet=True)
+        system, observers, manipulators, path = simulation.build(s, output=tmp_path / f"{engine}.mcap",
+                                                                 quiet=True)
         ref = system.by_name["reference"]
         ref.values[ref.times_ns >= 200_000_000] = np.nan
         ex = Execution(system, observers, manipulators, engine=engine)
@@ -133,17 +135,19 @@ def test_a_subclass_that_overrides_a_hot_method_is_not_bypassed():
 
 def test_unconnected_inputs_keep_their_start_values_in_the_kernel():
     """The kernel gathers connected inputs only; the others keep the buffer's initial values."""
-    from cosim.master.measurement import DirectionMeasurement
+    from cosim.master.fmu import FMUParticipant
     from cosim.master.participant import ports
     from cosim.master.sources import TableSource
+    from cosim.models import ensure_fmu
 
     out = ports("u", "1", (1, 3))
     src = TableSource("src", out, [0, 2_000_000], [[3.0, 0.0, 4.0], [0.0, 2.0, 0.0]], step_ns=1_000_000)
-    meas = DirectionMeasurement(step_ns=1_000_000, n=1)
     results = []
     for engine in ("python", "compiled"):
-        system = System([src, meas], ["src.u[1,1] -> measurement.u[1,1]", "src.u[1,3] -> measurement.u[1,3]"])
-        system.slots["measurement"].in_buffer[1] = 1.0      # u[1,2] is not connected
+        meas = FMUParticipant(ensure_fmu("leg_directions", 2, quiet=True), "measurement", step_ns=1_000_000)
+        system = System([src, meas], ["src.u[1,1] -> measurement.u_true[1,1]",
+                                      "src.u[1,3] -> measurement.u_true[1,3]"])
+        system.slots["measurement"].in_buffer[1] = 1.0      # u_true[1,2] is not connected
         rows = []
 
         class Rows(Observer):
@@ -157,8 +161,8 @@ def test_unconnected_inputs_keep_their_start_values_in_the_kernel():
         assert ex.engine == engine
         results.append(np.array(rows))
     assert np.array_equal(results[0], results[1])
-    np.testing.assert_allclose(results[1][0, 3:], np.array([3.0, 1.0, 4.0]) / np.sqrt(26))
-    np.testing.assert_allclose(results[1][-1, 3:], [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(results[1][0, 3:6], np.array([3.0, 1.0, 4.0]) / np.sqrt(26))
+    np.testing.assert_allclose(results[1][-1, 3:6], [0.0, 1.0, 0.0])
 
 
 class _Rows(Observer):
@@ -184,40 +188,6 @@ def _engines(make, duration_ns, engines=("python", "compiled")):
         ex = Execution(system, [rows], engine=engine)
         out[engine] = (ex.run(duration_ns), np.array(rows.t), np.array(rows.rows), system, ex)
     return out
-
-
-def test_a_participant_refusing_the_kernel_leaves_the_others_as_they_were():
-    """Asking for compiled forms has no side effects: same noise draws and plant log as the Python engine."""
-    import math
-
-    from cosim.master.measurement import DirectionMeasurement
-    from cosim.master.participant import ports
-    from cosim.master.sources import TableSource
-    from cosim.plant import QuattroPlant
-
-    class NoForm(TableSource):
-        def compiled(self):        # e.g. an FMU with a Boolean input
-            return None
-
-    def make():
-        plant = QuattroPlant(substeps=2)
-        meas = DirectionMeasurement(step_ns=1_000_000, kind="white", angle_rad=math.radians(1), seed=5)
-        src = NoForm("cmd", ports("qdot_cmd", "rad/s", 4), [0], [[0.1, -0.1, 0.1, -0.1]], step_ns=1_000_000)
-        return System([plant, meas, src], [f"plant.u[{i},{j}] -> measurement.u[{i},{j}]" for i in range(1, 5)
-                                           for j in range(1, 4)] + [f"cmd.qdot_cmd[{i}] -> plant.qdot_cmd[{i}]"
-                                                                    for i in range(1, 5)])
-    runs = {}
-    for engine in ("python", "auto"):
-        system = make()
-        plant = system.by_name["plant"]
-        plant.keep_samples(True)
-        rows = _Rows()
-        ex = Execution(system, [rows], engine=engine)
-        ex.run(20_000_000)
-        assert ex.engine == "python"
-        runs[engine] = (np.array(rows.rows), plant.drain_samples()[0])
-    assert np.array_equal(runs["python"][0], runs["auto"][0])      # same draws, same plant
-    assert len(runs["auto"][1]) == 41 and np.array_equal(runs["python"][1], runs["auto"][1])
 
 
 def test_an_error_in_pass_3_is_not_observed_on_either_engine():
@@ -282,23 +252,24 @@ def test_steps_and_time_agree_when_the_next_exchange_fails(tmp_path):
     assert np.allclose(Rp, Rc, rtol=1e-9, atol=1e-9, equal_nan=True)
 
 
-def test_a_check_that_fails_without_stopping_the_run_keeps_both_engines_alike():
-    """An observer that only records the monitor's failures: the kernel's test fails again and again."""
+def test_the_monitor_checks_the_same_exchanges_on_both_engines():
+    """A monitor that records its failures instead of stopping: live on one engine, on blocks on the other,
+    the same exchanges fail."""
     from cosim.master.monitor import Bound, DivergenceMonitor
 
     class WarnOnly(DivergenceMonitor):
-        def sample(self, t_ns, phase):
-            try:
-                super().sample(t_ns, phase)
-            except StopRun:
-                self.warned.append(t_ns)
+        def _check(self, t_ns, rows):
+            for t, row in zip(t_ns, rows):
+                try:
+                    super()._check(np.array([t]), row[None, :])
+                except StopRun:
+                    self.warned.append(int(t))
 
     runs = {}
-    # white noise over more than two blocks of draws (2048 samples): its window must keep sliding
     s = scenario.load(SIM1, ["duration=2.5", "noise.kind='white'", "noise.angle_deg=0.5", "noise.seed=4"])
     for engine in ("python", "compiled"):
-        system, observers, manipulators, _, _ = simulation.build(s, record=False, quiet=True)
-        monitor = WarnOnly([Bound("plant", "P.z", -1.0, -0.88, "below z = -0.88 m")], every_ns=10_000_000)
+        system, observers, manipulators, _ = simulation.build(s, record=False, quiet=True)
+        monitor = WarnOnly([Bound("plant", "P[3]", -1.0, -0.88, "below z = -0.88 m")], every_ns=10_000_000)
         monitor.warned = []
         rows = _Rows()
         ex = Execution(system, [monitor, rows], manipulators, engine=engine)
@@ -306,19 +277,5 @@ def test_a_check_that_fails_without_stopping_the_run_keeps_both_engines_alike():
         assert ex.engine == engine and r.completed
         runs[engine] = (monitor.warned, np.array(rows.t), np.array(rows.rows))
     (wp, tp, Rp), (wc, tc, Rc) = runs["python"], runs["compiled"]
-    assert len(wp) > 200 and wp == wc
+    assert len(wp) > 200 and wp == wc and all(t % 10_000_000 == 0 for t in wp)
     assert np.array_equal(tp, tc) and np.allclose(Rp, Rc, rtol=1e-9, atol=1e-9)
-
-
-def test_the_kernel_resyncs_as_often_as_python_even_at_every_exchange():
-    """drive_resync_s below a nanosecond rounds to 0: a re-sync at every exchange on both engines."""
-    out = {}
-    for engine in ("python", "compiled"):
-        s = scenario.load(SIM1, ["duration=0.05", "plant.drive_resync_s=1e-10", f"engine='{engine}'"])
-        system = simulation.build(s, record=False, quiet=True)[0]
-        ex = Execution(system, engine=engine)
-        ex.run(s.duration_ns)
-        plant = system.by_name["plant"]
-        out[engine] = (plant._next_resync_ns, system.outputs.copy())
-    assert out["python"][0] == out["compiled"][0] == 49_000_000
-    assert np.allclose(out["python"][1], out["compiled"][1], rtol=1e-9, atol=1e-9)

@@ -3,9 +3,12 @@
 One small sweep (8 points, about 3 s of runs) is run twice: through the
 library on a 1-worker LocalCluster and through ``cosim sweep --workers 2``.
 Its configuration is where the linear model applies: legs {1,3}, a 3 cm step
-to the paper's goal, no noise, lambda = 5. Periods 10, 50, 200 and 600 ms, at
+to the paper's goal, no noise, lambda = 5. Periods 10, 50, 150 and 600 ms, at
 latencies 0 and 50 % of the period; the model's stability limits are 409 ms
-(latency 0) and 391 ms (50 %).
+(latency 0) and 391 ms (50 %). Not 200 ms: there lambda T = 1 (dead-beat),
+the predicted overshoot (2.15 % of the step) sits on the 2 % band, and a
+settling time is then decided by which side of the band a small difference
+falls (the plant measures 1.84 %: 0.27 s against a predicted 0.6 s).
 
 * stable with margin (T < 0.7 x the limit): the run converges;
 * unstable with margin (T > 1.2 x the limit): it does not, and it grows or stops;
@@ -16,7 +19,7 @@ latencies 0 and 50 % of the period; the model's stability limits are 409 ms
   model leaves out: the PI drive against its first-order 4.4 ms lag, the
   closed-chain dynamics, and the nonlinearity of a 3 cm step (measured:
   between +3 ms and -0.7 T here);
-* overshoot: none measured (below 1 % of the step) where none is predicted;
+* overshoot: none measured (below 1 % of the step) where none is predicted (below 1 %);
   else between 0.9 and 2 times the prediction (+ 0.3 mm): the model's
   overshoot is at the sample instants, a lower bound of the continuous one;
 * the table is byte-for-byte the same on 1 and on 2 workers.
@@ -58,7 +61,7 @@ duration = 2.0
 controller_period = 0.05
 duration = 2.0
 [[points]]
-controller_period = 0.2
+controller_period = 0.15
 duration = 5.0
 [[points]]
 controller_period = 0.6
@@ -151,7 +154,7 @@ def test_settling_time_follows_the_prediction(one_worker):
             assert predicted - T - 0.02 <= measured <= predicted + 0.02, (T, s.latency, predicted, measured)
             # the model's overshoot is at the sample instants, a lower bound of the continuous one
             predicted_overshoot, step = row["predicted_overshoot_m"], row["initial_error_m"]
-            if predicted_overshoot == 0:
+            if predicted_overshoot <= 0.01 * step:          # none to speak of (the model's may be 1e-8 m)
                 assert row["overshoot_m"] <= 0.01 * step, row
             else:
                 assert 0.9 * predicted_overshoot <= row["overshoot_m"] <= 2 * predicted_overshoot + 3e-4, row
