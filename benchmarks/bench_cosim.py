@@ -52,7 +52,7 @@ def _cosim(s, record: bool, path: Path, stats: dict, name: str, engine: str = "a
 
     def prepare():
         t0 = time.perf_counter()
-        system, observers, manipulators, _, _ = simulation.build(s, record=record, output=path, quiet=True)
+        system, observers, manipulators, _ = simulation.build(s, record=record, output=path, quiet=True)
         stats.setdefault("setup_s", []).append(time.perf_counter() - t0)
         pending["run"] = Execution(system, observers, manipulators, engine=engine)
 

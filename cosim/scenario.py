@@ -24,6 +24,8 @@ tolerance              final position error that counts as converged (m)        
 sigma_threshold        damping threshold of the controller (1/m)                 FMU default
 fmi_version            2 or 3: which build of the project's FMUs                  2
 controller_fmu         path of another controller FMU with the same variables   project's
+plant_fmu              path of another plant FMU with the same variables        project's
+measurement_fmu        path of another measurement FMU with the same variables  project's
 scene_rate             rate of the 3D scene in the log (Hz)                      30
 output                 log path (relative to the working directory)              logs/NAME.mcap
 engine                 "auto", "compiled" or "python" (cosim.master.compiled)    "auto"
@@ -86,6 +88,8 @@ class Scenario:
     sigma_threshold: float | None = None
     fmi_version: int = 2
     controller_fmu: str | None = None
+    plant_fmu: str | None = None
+    measurement_fmu: str | None = None
     scene_rate: float = 30.0
     output: str | None = None
     engine: str = "auto"
@@ -161,7 +165,7 @@ _KEYS = {
     "controller_period": "controller_period", "latency": "latency", "plant_timestep": "plant_timestep",
     "trajectory": "trajectory", "trajectory_time": "trajectory_time", "noise.kind": "noise_kind",
     "noise.angle_deg": "noise_angle_deg", "noise.seed": "noise_seed", "tolerance": "tolerance",
-    "sigma_threshold": "sigma_threshold", "fmi_version": "fmi_version", "controller_fmu": "controller_fmu",
+    "sigma_threshold": "sigma_threshold", "fmi_version": "fmi_version", "controller_fmu": "controller_fmu", "plant_fmu": "plant_fmu", "measurement_fmu": "measurement_fmu",
     "scene_rate": "scene_rate", "output": "output", "engine": "engine", "algorithm": "algorithm",
 }
 _FAULT_KEYS = ("target", "input", "time", "value", "mode")
@@ -282,7 +286,8 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
         v["fmi_version"] = _integer(v["fmi_version"], "fmi_version")
         if v["fmi_version"] not in (2, 3):
             raise ScenarioError(f"fmi_version must be 2 or 3, got {v['fmi_version']}")
-    for key, attr in (("output", "output"), ("controller_fmu", "controller_fmu")):
+    for key, attr in (("output", "output"), ("controller_fmu", "controller_fmu"), ("plant_fmu", "plant_fmu"),
+                      ("measurement_fmu", "measurement_fmu")):
         if attr in v and not isinstance(v[attr], str):
             raise ScenarioError(f"{key} must be a path string, got {v[attr]!r}")
     if v.get("trajectory", "step") not in ("step", "line"):

@@ -133,13 +133,16 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     from cosim.master.fmu import FMUParticipant
     from cosim.models import ensure_fmu
 
-    plant = FMUParticipant(ensure_fmu("quattro_mujoco", s.fmi_version, quiet=quiet), "plant",
-                           step_ns=s.plant_step_ns, parameters=plant_parameters(s))
-    measurement = FMUParticipant(ensure_fmu("leg_directions", s.fmi_version, quiet=quiet), "measurement",
-                                 step_ns=s.period_ns, parameters=measurement_parameters(s))
+    def fmu(given, model):
+        return Path(given) if given else ensure_fmu(model, s.fmi_version, quiet=quiet)
+
+    plant = FMUParticipant(fmu(s.plant_fmu, "quattro_mujoco"), "plant", step_ns=s.plant_step_ns,
+                           parameters=plant_parameters(s))
+    measurement = FMUParticipant(fmu(s.measurement_fmu, "leg_directions"), "measurement", step_ns=s.period_ns,
+                                 parameters=measurement_parameters(s))
     times, rows = reference_table(s)
     reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
-    fmu_path = Path(s.controller_fmu) if s.controller_fmu else ensure_fmu("quattro_vs", s.fmi_version, quiet=quiet)
+    fmu_path = fmu(s.controller_fmu, "quattro_vs")
     if s.engine != "python":
         # build the kernel now if it is not there, so a first run's wall time (and RTF) is the run's;
         # a failure is remembered and reported by the engine choice

@@ -99,23 +99,29 @@ def test_an_fmu_error_mid_run_stops_with_a_valid_log_and_the_fault_recorded(tmp_
     assert errors and errors[0].t_ns == 250_000_000
 
 
-def test_bad_fmus_are_bad_input(tmp_path):
+@pytest.mark.parametrize("key, model", [("controller_fmu", "quattro_vs"), ("plant_fmu", "quattro_mujoco"),
+                                        ("measurement_fmu", "leg_directions")])
+def test_bad_fmus_are_bad_input(tmp_path, key, model):
     from cosim.models import ensure_fmu
-    fmu = ensure_fmu("quattro_vs", 2, quiet=True)
-    missing = scenario.load(SIM1["13"], [f'controller_fmu="{tmp_path / "nope.fmu"}"'])
+    fmu = ensure_fmu(model, 2, quiet=True)
+    missing = scenario.load(SIM1["13"], [f'{key}="{tmp_path / "nope.fmu"}"'])
     with pytest.raises(BadFMUError, match="does not exist"):
         simulation.build(missing, record=False)
     corrupt = tmp_path / "corrupt.fmu"
     corrupt.write_bytes(os.urandom(2000))
     with pytest.raises(BadFMUError, match="not an FMU"):
-        simulation.build(scenario.load(SIM1["13"], [f'controller_fmu="{corrupt}"']), record=False)
+        simulation.build(scenario.load(SIM1["13"], [f'{key}="{corrupt}"']), record=False)
     foreign = tmp_path / "foreign.fmu"
     with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(foreign, "w") as dst:
         for item in src.infolist():
             name = item.filename.replace("binaries/linux64", "binaries/win64").replace(".so", ".dll")
             dst.writestr(name, src.read(item))
     with pytest.raises(BadFMUError, match="binaries for win64, not for this machine"):
-        simulation.build(scenario.load(SIM1["13"], [f'controller_fmu="{foreign}"']), record=False)
+        simulation.build(scenario.load(SIM1["13"], [f'{key}="{foreign}"']), record=False)
+    # and through the CLI: one line, exit 2
+    out = subprocess.run(COSIM + ["run", str(SIM1["13"]), "--set", f'{key}="{corrupt}"'], capture_output=True,
+                         text=True)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1 and "not an FMU" in out.stderr
 
 
 def test_cli_run_json_and_exit_statuses(tmp_path):

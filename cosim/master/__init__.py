@@ -1,6 +1,6 @@
 """The co-simulation master: participants, systems, the fixed-step algorithm.
 
-It knows participants, time and connections, not the Quattro.
+It knows participants, time, types and connections: nothing of what they model.
 """
 from cosim.master.execution import Execution, Manipulator, Observer, RunResult, StopRun
 from cosim.master.participant import Participant, Port, ports

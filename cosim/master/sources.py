@@ -2,7 +2,7 @@
 
 Rows are held from their time until the next row's (zero-order hold); the
 last row holds forever. Used for reference signals computed before the run,
-such as desired leg directions along a planned path.
+such as a desired trajectory planned before the run.
 """
 from __future__ import annotations
 

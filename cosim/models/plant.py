@@ -40,7 +40,7 @@ def _pose_description(idx) -> str:
 
 def _build_pose():
     """What the model looks like at BUILD_START: the outputs' start values."""
-    model = Q.build_spec().compile()
+    model = Q.build_spec(rod_model="two_rods").compile()     # its rod bodies are the frames reported
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in Q.MOVING_BODIES]
@@ -96,6 +96,9 @@ def _spec() -> ModelSpec:
               "(the drives' feed-forward)", None, legs4, unit="N.m"),
         Block("start", "Float64", "parameter", "fixed", "platform position P at the start, {axis}",
               P0, (3,), unit="m"),
+        Block("rod_model", "Int32", "parameter", "fixed",
+              "the parallelograms: 0 one rod along each centre line (15 dofs, the default), 1 two rods on ball "
+              "joints (34 dofs, the fine model); docs/plant.md", ph["rod_model"]),
         Block("timestep", "Float64", "parameter", "fixed",
               "physics step; a communication step must be a whole number of them", ph["timestep"], unit="s"),
         Block("integrator", "Int32", "parameter", "fixed",
@@ -140,17 +143,16 @@ def _spec() -> ModelSpec:
         ("QMJ_ROD_HALF_SPACING", _c_double(g.rod_spacing / 2), "half the spacing of a parallelogram's rods (m)"),
         ("QMJ_LEG_COS", c_array(g.e[:, 0]), "cos theta_i"),
         ("QMJ_LEG_SIN", c_array(g.e[:, 1]), "sin theta_i"),
-        ("QMJ_MJCF", '"quattro.xml"', "the model, in resources/"),
+        ("QMJ_MJCF", _c_strings(Q.MJCF_FILES[name] for name in sorted(Q.ROD_MODELS, key=Q.ROD_MODELS.get)),
+         "the models, in resources/, by rod_model"),
         ("QMJ_N_BODIES", str(n_bodies), "bodies with a pose output"),
         ("QMJ_BODY_NAMES", _c_strings(Q.MOVING_BODIES), ""),
         ("QMJ_HINGE_NAMES", _c_strings(f"q{i}" for i in n), ""),
-        ("QMJ_BALL_NAMES", _c_strings(f"rod{i}{j}_ball" for i in n for j in (1, 2)), ""),
-        ("QMJ_ARM_BODY_NAMES", _c_strings(f"arm{i}" for i in n), ""),
-        ("QMJ_ROD_BODY_NAMES", _c_strings(f"rod{i}{j}" for i in n for j in (1, 2)), ""),
-        ("QMJ_FREE_JOINT", '"platform_free"', ""),
+        ("QMJ_CENTRELINE_NAMES", _c_strings(f"rod{i}" for i in n), "the rods of the centre-line model"),
+        ("QMJ_FREE_JOINT", '"platform_free"', "the two-rod model's platform joint"),
+        ("QMJ_SLIDE_NAMES", _c_strings(f"platform_{a}" for a in "xyz"), "the centre-line model's platform joints"),
         ("QMJ_ACT_INT_NAMES", _c_strings(f"drive{i}_int" for i in n), ""),
         ("QMJ_ACT_VEL_NAMES", _c_strings(f"drive{i}_vel" for i in n), ""),
-        ("QMJ_EQ_NAMES", _c_strings(f"close{i}{j}" for i in n for j in (1, 2)), ""),
         ("QMJ_SENSOR_Q", '"q1"', "first of 4"),
         ("QMJ_SENSOR_QDOT", '"qdot1"', "first of 4"),
         ("QMJ_SENSOR_TAU", '"tau1"', "first of 4"),
@@ -186,7 +188,9 @@ def extra_sources() -> dict:
 
 
 def resources() -> dict:
-    return {"quattro.xml": Q.mjcf().encode(), "scene.json": Q.scene_json().encode()}
+    out = {Q.MJCF_FILES[name]: Q.mjcf(rod_model=name).encode() for name in Q.ROD_MODELS}
+    out["scene.json"] = Q.scene_json().encode()
+    return out
 
 
 def cmake_options() -> dict:

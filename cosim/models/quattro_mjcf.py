@@ -1,6 +1,8 @@
 """The MuJoCo model of the Adept Quattro, built in code with mujoco.MjSpec, written as MJCF into the plant FMU.
 
-Topology (names in brackets are the MJCF names the plant FMU looks up)::
+Two models of the same mechanism (``rod_model``; docs/plant.md measures both).
+``"two_rods"``, the parallelograms as they are built (names in brackets are the
+MJCF names the plant FMU looks up)::
 
     world ── motor housings [motor1..4] and base plate [base] (geoms only)
       ├─ arm i [arm1..4]     hinge [q1..4] at A_i about -y_i, angle == q_i of eq. (2)
@@ -13,7 +15,20 @@ Each rod's far end (site [rodij_end]) is closed on the platform (site
 [closeij]: eight point constraints, 24 rows, of which one is redundant (the
 rigid-platform Quattro is over-constrained as a mechanism). The spin of each
 rod about its own axis is an unconstrained dof; the ball joints' armature and
-damping keep it well conditioned (docs/plant.md).
+damping keep it well conditioned. 34 dofs.
+
+``"centreline"`` (the plant FMU's default): a parallelogram's two rods stay
+parallel at a fixed offset +-(w/2) y_i, and y_i never turns, so they move as one
+rigid rod along the centre line B_i C_i with twice a rod's mass and inertia (no
+parallel-axis term: the offset does not turn). Each leg is that rod [rod1..4]
+on a universal joint [rodi_u1 about y_i, rodi_u2 about the normal of the
+parallelogram's plane] at B_i, closed on the platform at C_i by one
+``connect`` [closei1] (4 constraints, 12 rows, none redundant), and the
+platform translates on three slides [platform_x, _y, _z]: what holds its
+orientation in the robot is the parallelograms' second rods. The rod sites and
+sensors keep their names (both "rod ends" of leg i are the centre line's end,
+both anchors C_i), so the plant's outputs are computed alike. Same kinematics,
+the dynamics of the ideal mechanism, 15 dofs: half the instructions per step.
 
 The model is defined assembled at :data:`BUILD_START`: the arm bodies at
 q_i(BUILD_START) with hinge ``ref = q_i(BUILD_START)``, so that the hinge value
@@ -52,8 +67,14 @@ _SIDES = (-1.0, 1.0)          # rod j = 1, 2 sits at -w/2, +w/2 along y_i
 #: where the model is defined assembled (m): the middle of the working range, on the axis
 BUILD_START = (0.0, 0.0, -0.85)
 
+#: the models of the parallelograms, as the plant FMU's ``rod_model`` parameter numbers them, and the
+#: resource each is written to
+ROD_MODELS = {"centreline": 0, "two_rods": 1}
+MJCF_FILES = {"centreline": "quattro.xml", "two_rods": "quattro_two_rods.xml"}
+
 #: physics options and drive settings: the plant FMU's parameter defaults (docs/plant.md gives the reasons)
 PHYSICS = {
+    "rod_model": ROD_MODELS["centreline"],
     "timestep": 0.0005,                 # s
     "integrator": int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST),
     "solver_iterations": 50,
@@ -162,10 +183,27 @@ def rod_frame(u, y) -> np.ndarray:
     return np.column_stack([x, np.cross(u, x), u])
 
 
+def _add_universal(rod, R_rod, name: str, armature: float, damping: float) -> None:
+    """A universal joint at the rod's arm end: a hinge about y_i, then one about the rod's own x.
+
+    y_i is the elbow bar's axis, fixed in the arm; x = y_i x u is the normal of the
+    parallelogram's plane, carried by the first hinge. Together they reach every rod
+    direction (singular only with the rod along y_i, which a parallelogram never is)
+    without a ball joint's third dof, the rod's spin, which carries no load.
+    """
+    a1 = R_rod.T @ np.array([0.0, 1.0, 0.0])
+    for k, axis in enumerate((a1, np.array([1.0, 0.0, 0.0]))):
+        rod.add_joint(name=f"{name}_u{k + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
+                      armature=armature, damping=damping)
+
+
 def build_spec(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY,
-               start=BUILD_START) -> mujoco.MjSpec:
+               start=BUILD_START, rod_model: str = "centreline") -> mujoco.MjSpec:
     """The Quattro as an MjSpec, assembled at platform position ``start`` (m), physics at :data:`PHYSICS`."""
+    if rod_model not in ROD_MODELS:
+        raise InputError(f"rod model {rod_model!r} is not one of {', '.join(ROD_MODELS)}")
     g, p, ph = geometry, bodies, PHYSICS
+    centreline = rod_model == "centreline"
     P0 = np.asarray(start, dtype=float)
     q0 = inverse_kinematics(P0, g)                       # raises UnreachablePoseError
     u0 = leg_directions(P0, q0, g)
@@ -228,6 +266,25 @@ def build_spec(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_G
         arm.add_site(name=f"B{n}", pos=[g.l1, 0.0, 0.0])
         # the rods' orientation, expressed in the arm frame at q0
         R_rod = R_arm.T @ rod_frame(u0[i], y)
+        if centreline:
+            # one rod along the parallelogram's centre line stands for its two rods
+            rod = arm.add_body(name=f"rod{n}", pos=[g.l1, 0.0, 0.0], quat=_mat_quat(R_rod))
+            rod.explicitinertial = True
+            rod.mass = 2 * p.rod_mass_kg
+            rod.ipos = [0.0, 0.0, g.l2 / 2]
+            rod.inertia = [2 * rod_inertia[1], 2 * rod_inertia[1], 2 * rod_inertia[0]]
+            _add_universal(rod, R_rod, f"rod{n}", 2 * p.rod_armature_kgm2, 2 * p.rod_damping_Nms)
+            a1 = R_rod.T @ np.array([0.0, 1.0, 0.0])       # y_i in the rod's frame
+            for j, side in enumerate(_SIDES):
+                m = f"{n}{j + 1}"
+                # for a viewer of the MJCF: the two tubes where they are at rest (the FMU's pose outputs
+                # place them exactly, at +-(w/2) y_i from the centre line, in every pose)
+                rod.add_geom(name=f"rod{m}_tube", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                             size=[r_rod, g.l2 / 2, 0.0], pos=side * hw * a1 + [0.0, 0.0, g.l2 / 2],
+                             rgba=_RGBA["rod"], contype=0, conaffinity=0)
+                # both "rod ends" are the centre line's end, so that P, u_i and the residual are its
+                rod.add_site(name=f"rod{m}_end", pos=[0.0, 0.0, g.l2])
+            continue
         for j, side in enumerate(_SIDES):
             m = f"{n}{j + 1}"
             rod = arm.add_body(name=f"rod{m}", pos=[g.l1, side * hw, 0.0], quat=_mat_quat(R_rod))
@@ -242,7 +299,13 @@ def build_spec(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_G
             rod.add_site(name=f"rod{m}_end", pos=[0.0, 0.0, g.l2])
 
     plat = world.add_body(name="platform", pos=P0)
-    plat.add_freejoint(name="platform_free")
+    if centreline:
+        # one rod per leg cannot hold the platform's orientation (a parallelogram's two rods do)
+        for k, axis in enumerate(np.eye(3)):
+            plat.add_joint(name=f"platform_{'xyz'[k]}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,
+                           ref=float(P0[k]))
+    else:
+        plat.add_freejoint(name="platform_free")
     plat.explicitinertial = True
     # MuJoCo's MJCF writer leaves out an inertial element whose frame is the default one, and the
     # model read back would take its mass from the geom: say the frame, so it is written
@@ -256,10 +319,11 @@ def build_spec(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_G
                   rgba=_RGBA["platform"], contype=0, conaffinity=0)
     for i in range(N_LEGS):
         for j, side in enumerate(_SIDES):
-            plat.add_site(name=f"platform_C{i + 1}{j + 1}", pos=g.PC[i] + side * hw * g.y[i])
+            offset = 0.0 if centreline else side * hw
+            plat.add_site(name=f"platform_C{i + 1}{j + 1}", pos=g.PC[i] + offset * g.y[i])
 
     for i in range(N_LEGS):
-        for j in range(2):
+        for j in range(1 if centreline else 2):
             m = f"{i + 1}{j + 1}"
             spec.add_equality(name=f"close{m}", type=mujoco.mjtEq.mjEQ_CONNECT,
                               objtype=mujoco.mjtObj.mjOBJ_SITE, name1=f"rod{m}_end",
@@ -322,7 +386,8 @@ _EXACT = ("qpos0", "body_pos", "body_quat", "body_ipos", "body_iquat", "body_mas
           "sensor_adr")
 
 
-def mjcf(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY) -> str:
+def mjcf(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY,
+         rod_model: str = "centreline") -> str:
     """The model as MJCF XML, assembled at :data:`BUILD_START`, with the keyframe "start".
 
     Numbers are written with 17 significant digits (MuJoCo writes 6 by default, which moves
@@ -330,7 +395,7 @@ def mjcf(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETR
     and compared with the model it came from, array by array: an MJCF that is not the model
     exactly is an error here rather than a wrong plant.
     """
-    spec = build_spec(bodies, geometry)
+    spec = build_spec(bodies, geometry, rod_model=rod_model)
     model = spec.compile()
     spec.add_key(name="start", qpos=model.qpos0.tolist(), act=[0.0] * model.na, ctrl=[0.0] * model.nu)
     with _full_precision():
@@ -408,7 +473,8 @@ def scene(model: mujoco.MjModel) -> dict:
 
 
 def scene_json(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY) -> str:
-    return json.dumps(scene(build_spec(bodies, geometry).compile()), indent=1)
+    """The scene of both rod models: the two-rod model's bodies are the frames the FMU reports."""
+    return json.dumps(scene(build_spec(bodies, geometry, rod_model="two_rods").compile()), indent=1)
 
 
 @functools.cache

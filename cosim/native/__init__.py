@@ -1,14 +1,14 @@
 """The compiled engine: kernel.c, built on first use, loaded with ctypes.
 
-Why it exists: a co-simulation step of the Quattro is about 60 us of MuJoCo
-and, run from Python, about 70 us of Python around it (one call per port group
-per participant, docs/performance.md). The kernel runs the same exchange in C
-for systems whose participants all have a compiled form (FMUs, the MuJoCo
-plant, the measurement model, tables; see kernel.c) and returns to Python only
-where Python is needed (cosim.master.compiled).
+Why it exists: run from Python, the exchange costs tens of microseconds of
+Python per step around the FMUs (one call per port group per participant,
+docs/performance.md), as much as a fast FMU's own step. The kernel runs the
+same exchange in C for systems whose participants all have a compiled form
+(FMUs, tables; see kernel.c) and returns to Python only where Python is needed
+(cosim.master.compiled).
 
-The library has no dependency but the C library: MuJoCo and the FMUs are
-reached through function pointers of the libraries already loaded. It is built
+The library has no dependency but the C library: the FMUs are reached through
+function pointers of the libraries already loaded. It is built
 with cmake (the ``cmake`` PyPI package) and the system's C compiler into the
 user's cache directory, keyed by the source's hash, so an edited kernel is
 rebuilt and concurrent first builds (Dask workers) do not collide.
@@ -46,7 +46,7 @@ def cache_dir() -> Path:
         return Path(os.environ["COSIM_NATIVE_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or (
         os.environ.get("LOCALAPPDATA") if os.name == "nt" else None) or Path.home() / ".cache"
-    preferred = Path(base) / "quattro-cosim" / "native"
+    preferred = Path(base) / "cosim" / "native"
     try:
         preferred.mkdir(parents=True, exist_ok=True)
         if os.access(preferred, os.W_OK):
@@ -54,7 +54,7 @@ def cache_dir() -> Path:
     except OSError:
         pass
     user = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
-    return Path(tempfile.gettempdir()) / f"quattro-cosim-native-{user}"
+    return Path(tempfile.gettempdir()) / f"cosim-native-{user}"
 
 
 def source_hash() -> str:

@@ -1,13 +1,14 @@
 /* plant.c: the MuJoCo Quattro as an fmucore model.
  *
- * Instantiation loads resources/quattro.xml (the MjSpec model of
- * cosim/models/quattro_mjcf.py) and finds its joints, actuators, sensors,
- * bodies and loop closures by name. Leaving Initialization Mode writes the
- * parameters into the model (physics options, drive gains, torque limit,
- * closure softness), assembles the robot at `start` (arms from the
- * elbow-out inverse kinematics, rods along the leg directions, platform at
- * `start`), and sets the drives' feed-forward to the static torques that hold
- * it there without internal force. A doStep runs whole physics steps; before
+ * Setting the robot up (leaving Initialization Mode, or reading outputs in it)
+ * loads the model of `rod_model` from resources/ (the MjSpec models of
+ * cosim/models/quattro_mjcf.py), finds its joints, actuators, sensors and
+ * bodies by name, writes the parameters into it (physics options, drive gains,
+ * torque limit, closure softness), assembles the robot at `start` (arms from
+ * the elbow-out inverse kinematics, platform at `start`, rods closed on it by
+ * Gauss-Newton on MuJoCo's own constraint rows, for either model), and sets
+ * the drives' feed-forward to the static torques that hold it there without
+ * internal force. A doStep runs whole physics steps; before
  * each, the drives' reference is re-synced when due (drive.h) and the command
  * projected; after each, MuJoCo's warning counters are checked.
  *
@@ -36,11 +37,15 @@
 typedef struct {
     mjModel *m;
     mjData *d;
-    /* addresses in the model, found by name at instantiation */
-    int hinge_qpos[LEGS], ball_qpos[RODS], rod_body[RODS], free_qpos;
-    int act_int[LEGS], act_vel[LEGS], act_state[LEGS], hinge[LEGS], eq[RODS];
+    int loaded;                  /* the rod_model m was loaded for, or -1 */
+    /* addresses in the model, found by name when it is loaded */
+    int hinge_qpos[LEGS], hinge_dof[LEGS], platform_qpos[3], platform_quat, platform_dof[6], n_platform_dof;
+    int act_int[LEGS], act_vel[LEGS], act_state[LEGS], hinge[LEGS];
     int s_q, s_qdot, s_tau, s_B, s_end, s_anchor, s_quat;
-    int body[QMJ_N_BODIES];
+    /* the frames reported in body_pose: a body, and a shift along the base frame (the centre-line model's
+     * rods stand for two tubes at -+(w/2) y_i; everything else is its body) */
+    int frame_body[QMJ_N_BODIES];
+    double frame_shift[QMJ_N_BODIES][3];
     /* the run */
     long long t_ns, step_ns, resync_ns, next_resync_ns;
     double q0[LEGS];             /* IK(start): the drives' references are act + q0 */
@@ -54,99 +59,118 @@ typedef struct {
 
 static const char *const body_names[QMJ_N_BODIES] = QMJ_BODY_NAMES;
 static const char *const hinge_names[LEGS] = QMJ_HINGE_NAMES;
-static const char *const ball_names[RODS] = QMJ_BALL_NAMES;
-static const char *const rod_names[RODS] = QMJ_ROD_BODY_NAMES;
+static const char *const centreline_names[LEGS] = QMJ_CENTRELINE_NAMES;
+static const char *const slide_names[3] = QMJ_SLIDE_NAMES;
 static const char *const int_names[LEGS] = QMJ_ACT_INT_NAMES;
 static const char *const vel_names[LEGS] = QMJ_ACT_VEL_NAMES;
-static const char *const eq_names[RODS] = QMJ_EQ_NAMES;
+static const char *const mjcf_files[] = QMJ_MJCF;
+#define N_ROD_MODELS ((int)(sizeof mjcf_files / sizeof mjcf_files[0]))
 static const double leg_cos[LEGS] = QMJ_LEG_COS;
 static const double leg_sin[LEGS] = QMJ_LEG_SIN;
 
 /* ------------------------------------------------------------------------- instantiation */
 
-static int find(fc_instance *x, int type, const char *name, const char *what)
+static int find(fc_instance *x, const char *fn, int type, const char *name, const char *what)
 {
     int id = mj_name2id(SELF(x)->m, type, name);
     if (id < 0)
-        fc_error(x, "fmiInstantiate", "resources/%s has no %s \"%s\": it is not the Quattro model this FMU was "
-                                      "built with", QMJ_MJCF, what, name);
+        fc_error(x, fn, "resources/%s has no %s \"%s\": it is not the Quattro model this FMU was built with",
+                 mjcf_files[SELF(x)->loaded], what, name);
     return id;
 }
 
-static int sensor(fc_instance *x, const char *name)
+static int sensor(fc_instance *x, const char *fn, const char *name)
 {
-    int id = find(x, mjOBJ_SENSOR, name, "sensor");
+    int id = find(x, fn, mjOBJ_SENSOR, name, "sensor");
     return id < 0 ? -1 : SELF(x)->m->sensor_adr[id];
 }
 
-static int locate(fc_instance *x)
+static int locate(fc_instance *x, const char *fn)
 {
     plant *p = SELF(x);
     const mjModel *m = p->m;
     int id;
     for (int i = 0; i < LEGS; i++) {
-        if ((id = find(x, mjOBJ_JOINT, hinge_names[i], "joint")) < 0)
+        if ((id = find(x, fn, mjOBJ_JOINT, hinge_names[i], "joint")) < 0)
             return -1;
         p->hinge[i] = id;
         p->hinge_qpos[i] = m->jnt_qposadr[id];
-        if ((id = find(x, mjOBJ_ACTUATOR, int_names[i], "actuator")) < 0)
+        p->hinge_dof[i] = m->jnt_dofadr[id];
+        if ((id = find(x, fn, mjOBJ_ACTUATOR, int_names[i], "actuator")) < 0)
             return -1;
         p->act_int[i] = id;
         p->act_state[i] = m->actuator_actadr[id];
-        if ((id = find(x, mjOBJ_ACTUATOR, vel_names[i], "actuator")) < 0)
+        if ((id = find(x, fn, mjOBJ_ACTUATOR, vel_names[i], "actuator")) < 0)
             return -1;
         p->act_vel[i] = id;
     }
-    for (int r = 0; r < RODS; r++) {
-        if ((id = find(x, mjOBJ_JOINT, ball_names[r], "joint")) < 0)
-            return -1;
-        p->ball_qpos[r] = m->jnt_qposadr[id];
-        if ((p->rod_body[r] = find(x, mjOBJ_BODY, rod_names[r], "body")) < 0)
-            return -1;
-        if ((p->eq[r] = find(x, mjOBJ_EQUALITY, eq_names[r], "equality")) < 0)
-            return -1;
+    /* the platform: a free joint (two rods per leg hold its orientation), or three slides */
+    id = mj_name2id(m, mjOBJ_JOINT, QMJ_FREE_JOINT);
+    if (id >= 0) {
+        for (int k = 0; k < 3; k++)
+            p->platform_qpos[k] = m->jnt_qposadr[id] + k;
+        p->platform_quat = m->jnt_qposadr[id] + 3;
+        for (int k = 0; k < 6; k++)
+            p->platform_dof[k] = m->jnt_dofadr[id] + k;
+        p->n_platform_dof = 6;
+    } else {
+        for (int k = 0; k < 3; k++) {
+            if ((id = find(x, fn, mjOBJ_JOINT, slide_names[k], "joint")) < 0)
+                return -1;
+            p->platform_qpos[k] = m->jnt_qposadr[id];
+            p->platform_dof[k] = m->jnt_dofadr[id];
+        }
+        p->platform_quat = -1;
+        p->n_platform_dof = 3;
     }
-    if ((id = find(x, mjOBJ_JOINT, QMJ_FREE_JOINT, "joint")) < 0)
-        return -1;
-    p->free_qpos = m->jnt_qposadr[id];
-    for (int b = 0; b < QMJ_N_BODIES; b++)
-        if ((p->body[b] = find(x, mjOBJ_BODY, body_names[b], "body")) < 0)
+    /* the frames: two-rod bodies where the model has them, else each centre line twice, shifted */
+    const int two_rods = mj_name2id(m, mjOBJ_BODY, body_names[LEGS]) >= 0;
+    for (int b = 0; b < QMJ_N_BODIES; b++) {
+        memset(p->frame_shift[b], 0, sizeof p->frame_shift[b]);
+        const int rod = b >= LEGS && b < LEGS + RODS;
+        if (rod && !two_rods) {
+            int i = (b - LEGS) / 2, side = (b - LEGS) % 2 ? 1 : -1;
+            if ((p->frame_body[b] = find(x, fn, mjOBJ_BODY, centreline_names[i], "body")) < 0)
+                return -1;
+            p->frame_shift[b][0] = -side * QMJ_ROD_HALF_SPACING * leg_sin[i];   /* side (w/2) y_i */
+            p->frame_shift[b][1] = side * QMJ_ROD_HALF_SPACING * leg_cos[i];
+        } else if ((p->frame_body[b] = find(x, fn, mjOBJ_BODY, body_names[b], "body")) < 0) {
             return -1;
-    if ((p->s_q = sensor(x, QMJ_SENSOR_Q)) < 0 || (p->s_qdot = sensor(x, QMJ_SENSOR_QDOT)) < 0 ||
-        (p->s_tau = sensor(x, QMJ_SENSOR_TAU)) < 0 || (p->s_B = sensor(x, QMJ_SENSOR_B)) < 0 ||
-        (p->s_end = sensor(x, QMJ_SENSOR_END)) < 0 || (p->s_anchor = sensor(x, QMJ_SENSOR_ANCHOR)) < 0 ||
-        (p->s_quat = sensor(x, QMJ_SENSOR_QUAT)) < 0)
+        }
+    }
+    if ((p->s_q = sensor(x, fn, QMJ_SENSOR_Q)) < 0 || (p->s_qdot = sensor(x, fn, QMJ_SENSOR_QDOT)) < 0 ||
+        (p->s_tau = sensor(x, fn, QMJ_SENSOR_TAU)) < 0 || (p->s_B = sensor(x, fn, QMJ_SENSOR_B)) < 0 ||
+        (p->s_end = sensor(x, fn, QMJ_SENSOR_END)) < 0 || (p->s_anchor = sensor(x, fn, QMJ_SENSOR_ANCHOR)) < 0 ||
+        (p->s_quat = sensor(x, fn, QMJ_SENSOR_QUAT)) < 0)
         return -1;
     return 0;
 }
 
-static void release(fc_instance *x)
+static void unload(plant *p)
 {
-    plant *p = SELF(x);
     if (p->d)
         mj_deleteData(p->d);
     if (p->m)
         mj_deleteModel(p->m);
     p->d = NULL;
     p->m = NULL;
+    p->loaded = -1;
 }
 
-static fc_status instantiate(fc_instance *x)
+static void release(fc_instance *x)
 {
-    const char *fn = x->fmi_version == 2 ? "fmi2Instantiate" : "fmi3InstantiateCoSimulation";
+    unload(SELF(x));
+}
+
+/* the model of rod_model, loaded and located (once: again only if rod_model changes) */
+static fc_status load(fc_instance *x, const char *fn, int rod_model)
+{
     plant *p = SELF(x);
-    if (mj_version() != mjVERSION_HEADER) {
-        fc_error(x, fn, "the MuJoCo library loaded in this process is version %d, this FMU was built with "
-                        "version %d: load the FMU in a process without another MuJoCo, or rebuild it with that one",
-                 mj_version(), mjVERSION_HEADER);
-        return FC_ERROR;
-    }
-    if (!x->resources[0]) {
-        fc_error(x, fn, "no resource location given: the FMU needs resources/%s", QMJ_MJCF);
-        return FC_ERROR;
-    }
-    char path[sizeof x->resources + 32], error[1000] = "";
-    snprintf(path, sizeof path, "%s%s", x->resources, QMJ_MJCF);
+    if (p->m && p->loaded == rod_model)
+        return FC_OK;
+    unload(p);
+    char path[sizeof x->resources + 64], error[1000] = "";
+    snprintf(path, sizeof path, "%s%s", x->resources, mjcf_files[rod_model]);
     mj_guard g;
     if (GUARD_BEGIN(&g)) {
         p->m = mj_loadXML(path, NULL, error, sizeof error);
@@ -154,19 +178,38 @@ static fc_status instantiate(fc_instance *x)
             p->d = mj_makeData(p->m);
     }
     if (guard_end(&g, x, fn) != FC_OK) {
-        release(x);
+        unload(p);
         return FC_ERROR;
     }
     if (!p->m || !p->d) {
         fc_error(x, fn, "cannot load the model %s: %s", path, error[0] ? error : "out of memory");
-        release(x);
+        unload(p);
         return FC_ERROR;
     }
-    if (locate(x) != 0) {
-        release(x);
+    p->loaded = rod_model;
+    if (locate(x, fn) != 0) {
+        unload(p);
         return FC_ERROR;
     }
     return FC_OK;
+}
+
+static fc_status instantiate(fc_instance *x)
+{
+    const char *fn = x->fmi_version == 2 ? "fmi2Instantiate" : "fmi3InstantiateCoSimulation";
+    SELF(x)->loaded = -1;
+    if (mj_version() != mjVERSION_HEADER) {
+        fc_error(x, fn, "the MuJoCo library loaded in this process is version %d, this FMU was built with "
+                        "version %d: load the FMU in a process without another MuJoCo, or rebuild it with that one",
+                 mj_version(), mjVERSION_HEADER);
+        return FC_ERROR;
+    }
+    if (!x->resources[0]) {
+        fc_error(x, fn, "no resource location given: the FMU needs its resources/ folder");
+        return FC_ERROR;
+    }
+    /* the default model now, so that a broken FMU is refused at once */
+    return load(x, fn, QMJ_START.rod_model);
 }
 
 /* --------------------------------------------------------------------------- parameters */
@@ -197,6 +240,8 @@ static int check_parameters(fc_instance *x, const char *fn)
         BAD("parameter solver_iterations = %d must be at least 1", (int)v->solver_iterations);
     if (!(isfinite(v->solver_tolerance) && v->solver_tolerance >= 0.0))
         BAD("parameter solver_tolerance = %g must be finite and >= 0", v->solver_tolerance);
+    if (v->rod_model < 0 || v->rod_model >= N_ROD_MODELS)
+        BAD("parameter rod_model = %d must be 0 (centre lines) or 1 (two rods on balls)", (int)v->rod_model);
     if (!(isfinite(v->gravity) && v->gravity >= 0.0))
         BAD("parameter gravity = %g m/s2 must be finite and >= 0 (it points along -z)", v->gravity);
     if (!(isfinite(v->servo_kv) && v->servo_kv > 0.0))
@@ -237,9 +282,9 @@ static void apply_parameters(fc_instance *x)
     m->opt.tolerance = v->solver_tolerance;
     m->opt.gravity[0] = m->opt.gravity[1] = 0.0;
     m->opt.gravity[2] = -v->gravity;
-    for (int r = 0; r < RODS; r++) {
-        memcpy(m->eq_solref + mjNREF * p->eq[r], v->eq_solref, sizeof v->eq_solref);
-        memcpy(m->eq_solimp + mjNIMP * p->eq[r], v->eq_solimp, sizeof v->eq_solimp);
+    for (int e = 0; e < m->neq; e++) {   /* every equality of the model closes a loop */
+        memcpy(m->eq_solref + mjNREF * e, v->eq_solref, sizeof v->eq_solref);
+        memcpy(m->eq_solimp + mjNIMP * e, v->eq_solimp, sizeof v->eq_solimp);
     }
     for (int i = 0; i < LEGS; i++) {
         int a = p->act_int[i], b = p->act_vel[i], j = p->hinge[i];
@@ -257,51 +302,73 @@ static void apply_parameters(fc_instance *x)
 
 /* ----------------------------------------------------------------------------- assembly */
 
-static void normalize(double v[3])
-{
-    double n = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    v[0] /= n, v[1] /= n, v[2] /= n;
-}
-
-/* qpos of the robot assembled with its platform at P (arms elbow-out, rods along u_i, platform level) */
+/* qpos of the robot assembled with its platform at P: arms at the elbow-out IK, the platform at P and level,
+ * and the rods (every other dof) closed on it by Gauss-Newton on the model's constraint rows, from the
+ * model's reference configuration. The rods' directions are then the leg directions of P; a ball joint's
+ * spin, which the rows do not see, stays at its reference by the damping of the normal equations. */
 static int assemble(fc_instance *x, const double P[3], double *qpos)
 {
     plant *p = SELF(x);
     const mjModel *m = p->m;
+    mjData *d = p->d;
     mju_copy(qpos, m->qpos0, m->nq);
     for (int i = 0; i < LEGS; i++) {
         double q, u[3], J[3];
         if (qmj_leg(P, i, &q, u, J) != 0)
             return -1;
         qpos[p->hinge_qpos[i]] = q;
-        const double e[3] = {leg_cos[i], leg_sin[i], 0.0}, y[3] = {-leg_sin[i], leg_cos[i], 0.0};
-        /* arm frame: columns v, y, v_perp; rod frame: columns y x u (normalised), u x that, u */
-        double R_arm[9], R_rod[9], R_now[9];
-        const double c = cos(q), s = sin(q);
-        for (int k = 0; k < 3; k++) {
-            double vk = c * e[k] + (k == 2 ? s : 0.0), pk = -s * e[k] + (k == 2 ? c : 0.0);
-            R_arm[3 * k] = vk, R_arm[3 * k + 1] = y[k], R_arm[3 * k + 2] = pk;
-        }
-        double rx[3], ry[3];
-        mju_cross(rx, y, u);
-        normalize(rx);
-        mju_cross(ry, u, rx);
-        for (int k = 0; k < 3; k++)
-            R_rod[3 * k] = rx[k], R_rod[3 * k + 1] = ry[k], R_rod[3 * k + 2] = u[k];
-        mju_mulMatTMat(R_now, R_arm, R_rod, 3, 3, 3);     /* the rod's orientation in the arm frame */
-        for (int j = 0; j < 2; j++) {
-            int r = 2 * i + j;
-            /* the ball joint turns the rod from the orientation its body was defined with */
-            double R_ref[9], R_ball[9];
-            mju_quat2Mat(R_ref, m->body_quat + 4 * p->rod_body[r]);
-            mju_mulMatTMat(R_ball, R_ref, R_now, 3, 3, 3);
-            mju_mat2Quat(qpos + p->ball_qpos[r], R_ball);
-        }
     }
-    mju_copy3(qpos + p->free_qpos, P);
-    qpos[p->free_qpos + 3] = 1.0;
-    qpos[p->free_qpos + 4] = qpos[p->free_qpos + 5] = qpos[p->free_qpos + 6] = 0.0;
-    return 0;
+    for (int k = 0; k < 3; k++)
+        qpos[p->platform_qpos[k]] = P[k];
+    if (p->platform_quat >= 0) {
+        qpos[p->platform_quat] = 1.0;
+        qpos[p->platform_quat + 1] = qpos[p->platform_quat + 2] = qpos[p->platform_quat + 3] = 0.0;
+    }
+    /* the rods' dofs: all but the motors' and the platform's */
+    int nv = m->nv, free_dofs[64], nr = 0;
+    for (int v = 0; v < nv && nr < 64; v++) {
+        int fixed = 0;
+        for (int i = 0; i < LEGS; i++)
+            fixed |= v == p->hinge_dof[i];
+        for (int k = 0; k < p->n_platform_dof; k++)
+            fixed |= v == p->platform_dof[k];
+        if (!fixed)
+            free_dofs[nr++] = v;
+    }
+    double H[64 * 64], g[64], dq[64], step[128];
+    if (nv > 128)
+        return -1;
+    for (int iter = 0; iter < 50; iter++) {
+        mju_copy(d->qpos, qpos, m->nq);
+        mj_fwdPosition(m, d);
+        const int ne = d->nefc;
+        const mjtNum *J = d->efc_J, *r = d->efc_pos;
+        double worst = 0.0;
+        for (int e = 0; e < ne; e++)
+            worst = fmax(worst, fabs(r[e]));
+        if (worst < 1e-15)
+            return 0;
+        /* (A^T A + mu I) dq = -A^T r over the rods' dofs, A = J[:, free] (dense Jacobian) */
+        for (int a = 0; a < nr; a++) {
+            g[a] = 0.0;
+            for (int e = 0; e < ne; e++)
+                g[a] += J[e * nv + free_dofs[a]] * r[e];
+            for (int b = 0; b <= a; b++) {
+                double h = 0.0;
+                for (int e = 0; e < ne; e++)
+                    h += J[e * nv + free_dofs[a]] * J[e * nv + free_dofs[b]];
+                H[a * nr + b] = H[b * nr + a] = h + (a == b ? 1e-12 : 0.0);
+            }
+        }
+        if (mju_cholFactor(H, nr, 0.0) < nr)
+            return -1;
+        mju_cholSolve(dq, H, g, nr);
+        mju_zero(step, nv);
+        for (int a = 0; a < nr; a++)
+            step[free_dofs[a]] = -dq[a];
+        mj_integratePos(m, qpos, step, 1.0);
+    }
+    return -1;
 }
 
 static double potential_energy(const mjModel *m, mjData *d)
@@ -323,16 +390,26 @@ static int static_torques(fc_instance *x, const double P[3], double tau[LEGS])
     plant *p = SELF(x);
     const double h = 1e-5;
     double grad[3];
+    double *qpos = malloc(sizeof(double) * (size_t)p->m->nq);
+    if (!qpos)
+        return -1;
     for (int k = 0; k < 3; k++) {
         double Pp[3] = {P[0], P[1], P[2]}, Pm[3] = {P[0], P[1], P[2]};
         Pp[k] += h, Pm[k] -= h;
-        if (assemble(x, Pp, p->d->qpos) != 0)
+        if (assemble(x, Pp, qpos) != 0) {
+            free(qpos);
             return -1;
+        }
+        mju_copy(p->d->qpos, qpos, p->m->nq);
         double Vp = potential_energy(p->m, p->d);
-        if (assemble(x, Pm, p->d->qpos) != 0)
+        if (assemble(x, Pm, qpos) != 0) {
+            free(qpos);
             return -1;
+        }
+        mju_copy(p->d->qpos, qpos, p->m->nq);
         grad[k] = (Vp - potential_energy(p->m, p->d)) / (2.0 * h);
     }
+    free(qpos);
     double J[LEGS][3], Jp[3][LEGS], q, u[3];
     for (int i = 0; i < LEGS; i++)
         if (qmj_leg(P, i, &q, u, J[i]) != 0)
@@ -402,6 +479,8 @@ static fc_status setup(fc_instance *x, const char *fn)
     plant *p = SELF(x);
     if (check_parameters(x, fn) != 0)
         return FC_ERROR;
+    if (load(x, fn, (int)v->rod_model) != FC_OK)
+        return FC_ERROR;
     double u[3], J[3];
     for (int i = 0; i < LEGS; i++)
         if (qmj_leg(v->start, i, &p->q0[i], u, J) != 0) {
@@ -432,7 +511,11 @@ static fc_status setup(fc_instance *x, const char *fn)
         if (ok) {
             apply_parameters(x);   /* now with the feed-forward */
             mj_resetData(m, d);
-            assemble(x, v->start, d->qpos);
+            double *qpos = malloc(sizeof(double) * (size_t)m->nq);
+            ok = qpos && assemble(x, v->start, qpos) == 0;
+            if (ok)
+                mju_copy(d->qpos, qpos, m->nq);
+            free(qpos);
             d->time = x->start_time;
             mj_forward(m, d);
             p->fresh = 1;
@@ -441,8 +524,8 @@ static fc_status setup(fc_instance *x, const char *fn)
     if (guard_end(&g, x, fn) != FC_OK)
         return FC_ERROR;
     if (!ok) {
-        fc_error(x, fn, "the static torques at start = (%g, %g, %g) m cannot be computed (a pose out of reach "
-                        "within 10 um of it)", v->start[0], v->start[1], v->start[2]);
+        fc_error(x, fn, "the robot cannot be assembled at start = (%g, %g, %g) m (or within 10 um of it, for the "
+                        "static torques): a pose at the edge of the workspace", v->start[0], v->start[1], v->start[2]);
         return FC_ERROR;
     }
     if (check_warnings(x, fn, "while assembling the start pose") != 0)
@@ -497,8 +580,10 @@ static fc_status update(fc_instance *x, const char *fn)
     memcpy(v->quat, qt, sizeof v->quat);
     v->tilt = 2.0 * atan2(sqrt(qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3]), fabs(qt[0]));
     for (int b = 0; b < QMJ_N_BODIES; b++) {
-        memcpy(v->body_pose[b], p->d->xpos + 3 * p->body[b], 3 * sizeof(double));
-        memcpy(v->body_pose[b] + 3, p->d->xquat + 4 * p->body[b], 4 * sizeof(double));
+        const double *pos = p->d->xpos + 3 * p->frame_body[b];
+        for (int k = 0; k < 3; k++)
+            v->body_pose[b][k] = pos[k] + p->frame_shift[b][k];
+        memcpy(v->body_pose[b] + 3, p->d->xquat + 4 * p->frame_body[b], 4 * sizeof(double));
     }
     return FC_OK;
 }

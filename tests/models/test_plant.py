@@ -12,7 +12,7 @@ import pytest
 from fmpy import extract
 
 from cosim.errors import BadFMUError, FMUError, FMUSetupError
-from cosim.kinematics import first_order, inverse_kinematics, leg_directions
+from cosim.kinematics import DEFAULT_GEOMETRY, first_order, inverse_kinematics, leg_directions
 from cosim.models import ensure_fmu
 from cosim.models.plant import SPEC
 from tests.models.conftest import block, outputs, start_params
@@ -39,21 +39,38 @@ def _null(P) -> np.ndarray:
     return np.linalg.svd(J_inv.T)[2][-1]
 
 
-def test_it_assembles_at_the_start_it_is_given(plant_factory, version):
+ROD_MODELS = pytest.mark.parametrize("rod_model", [0, 1], ids=["centreline", "two-rods"])
+
+
+@ROD_MODELS
+def test_it_assembles_at_the_start_it_is_given(plant_factory, version, rod_model):
+    g = DEFAULT_GEOMETRY
     for P in _reachable_starts(8, seed=3):
-        y = outputs(plant_factory(version=version, **start_params(P)))
+        y = outputs(plant_factory(version=version, rod_model=rod_model, **start_params(P)))
         q = inverse_kinematics(P)
         np.testing.assert_allclose(block(y, "q"), q, rtol=0, atol=1e-12)
         np.testing.assert_allclose(block(y, "u", (4, 3)), leg_directions(P, q), rtol=0, atol=1e-12)
         np.testing.assert_allclose(block(y, "P"), P, rtol=0, atol=1e-12)
         assert y["residual"] < 1e-12 and y["tilt"] < 1e-12
         np.testing.assert_allclose(block(y, "quat"), [1, 0, 0, 0], atol=1e-15)
+        poses = block(y, "body_pose", (13, 7))
         # the platform body's frame is at P, level
-        np.testing.assert_allclose(block(y, "body_pose", (13, 7))[-1], [*P, 1, 0, 0, 0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(poses[-1], [*P, 1, 0, 0, 0], rtol=0, atol=1e-12)
+        # each rod tube starts at B_i -/+ (w/2) y_i and points along u_i, in either model
+        u = leg_directions(P, q)
+        for i in range(4):
+            B = g.A[i] + g.l1 * (np.cos(q[i]) * g.e[i] + np.array([0.0, 0.0, np.sin(q[i])]))
+            for j, side in enumerate((-1.0, 1.0)):
+                frame = poses[4 + 2 * i + j]
+                np.testing.assert_allclose(frame[:3], B + side * g.rod_spacing / 2 * g.y[i], rtol=0, atol=1e-12)
+                R = np.empty(9)
+                mujoco.mju_quat2Mat(R, frame[3:])
+                np.testing.assert_allclose(R.reshape(3, 3)[:, 2], u[i], rtol=0, atol=1e-12)
 
 
-def test_it_holds_still_under_gravity_with_no_internal_force(plant_factory):
-    plant = plant_factory(**start_params(SIM1_START))
+@ROD_MODELS
+def test_it_holds_still_under_gravity_with_no_internal_force(plant_factory, rod_model):
+    plant = plant_factory(rod_model=rod_model, **start_params(SIM1_START))
     y0 = outputs(plant)
     tau_ff = np.array([plant._fmu.getReal([v])[0] for v in SPEC.value_references("gravity_torque")])
     worst = 0.0
@@ -85,11 +102,12 @@ def _drive(plant, P0, velocity, seconds):
     return np.array(P), np.array(taus), np.array(residuals)
 
 
-def test_the_drives_follow_a_consistent_command_and_squeeze_nothing(plant_factory):
+@ROD_MODELS
+def test_the_drives_follow_a_consistent_command_and_squeeze_nothing(plant_factory, rod_model):
     P0 = np.array([0.0, 0.0, -0.85])
     v = np.array([0.06, -0.05, 0.058])
     v *= 0.1 / np.linalg.norm(v)                                          # 0.1 m/s
-    plant = plant_factory(**start_params(P0))
+    plant = plant_factory(rod_model=rod_model, **start_params(P0))
     P, tau, residual = _drive(plant, P0, v, 0.3)
     h = plant.step_ns * 1e-9
     speed = np.diff(P, axis=0) / h
@@ -99,7 +117,7 @@ def test_the_drives_follow_a_consistent_command_and_squeeze_nothing(plant_factor
     # the closures lag the abrupt start by a few um (docs/plant.md), then hold to 1e-8 m
     assert max(internal) < 0.02 and residual.max() < 1e-5 and residual[100:].max() < 2e-8
     # without the re-sync the four references drift apart and the legs load each other
-    loose = plant_factory(drive_resync=0.0, **start_params(P0))
+    loose = plant_factory(drive_resync=0.0, rod_model=rod_model, **start_params(P0))
     P2, tau2, _ = _drive(loose, P0, v, 0.3)
     assert max(abs(_null(p) @ t) for p, t in zip(P2[-100:], tau2[-100:])) > 10 * max(internal)
 
@@ -131,12 +149,14 @@ def _mujoco_state_of(plant, model):
     return tail[:n].copy()
 
 
-def test_the_fmu_and_the_python_bindings_step_the_same_mjcf_alike(plant_factory, tmp_path):
+@pytest.mark.parametrize("rod_model, mjcf", [(0, "quattro.xml"), (1, "quattro_two_rods.xml")],
+                         ids=["centreline", "two-rods"])
+def test_the_fmu_and_the_python_bindings_step_the_same_mjcf_alike(plant_factory, tmp_path, rod_model, mjcf):
     """From the same state, with the same controls, the FMU and mujoco's Python bindings stepping its
-    resources/quattro.xml give the same trajectory, bit for bit, across drive re-syncs."""
-    plant = plant_factory(**start_params(SIM1_START))
+    resources/ MJCF give the same trajectory, bit for bit, across drive re-syncs."""
+    plant = plant_factory(rod_model=rod_model, **start_params(SIM1_START))
     unzipped = extract(str(plant.path), unzipdir=str(tmp_path / "fmu"))
-    model = mujoco.MjModel.from_xml_path(os.path.join(unzipped, "resources", "quattro.xml"))
+    model = mujoco.MjModel.from_xml_path(os.path.join(unzipped, "resources", mjcf))
     data = mujoco.MjData(model)
     mujoco.mj_setState(model, data, _mujoco_state_of(plant, model), mujoco.mjtState.mjSTATE_INTEGRATION)
     # the FMU's parameters are the MJCF's defaults; its feed-forward goes where the FMU puts it
@@ -160,6 +180,20 @@ def test_the_fmu_and_the_python_bindings_step_the_same_mjcf_alike(plant_factory,
         mujoco.mj_getState(model, data, mine, mujoco.mjtState.mjSTATE_INTEGRATION)
         # time, qpos, qvel, act, warm start, controls, ...: every number the next step starts from
         assert _mujoco_state_of(plant, model).tobytes() == mine.tobytes(), f"step {k}"
+
+
+def test_the_two_rod_models_move_alike(plant_factory):
+    """The centre line is the two rods of an ideal parallelogram: a driven second of motion ends within
+    a micrometre of the two-rod model (docs/plant.md has the study)."""
+    P0 = np.array([0.1, 0.04, -0.93])
+    v = np.array([-0.05, -0.1, 0.09])
+    ends = []
+    for rod_model in (0, 1):
+        plant = plant_factory(rod_model=rod_model, **start_params(P0))
+        P, tau, _ = _drive(plant, P0, v, 1.0)
+        ends.append((P[-1], tau[-1]))
+    assert np.linalg.norm(ends[0][0] - ends[1][0]) < 2e-6
+    np.testing.assert_allclose(ends[0][1], ends[1][1], rtol=0, atol=0.02)
 
 
 def test_fmu_states_restore_the_run_exactly(plant_factory, version):
@@ -232,19 +266,19 @@ def test_an_unstable_plant_is_an_error_and_the_host_goes_on(plant_factory):
 
 
 def test_a_mujoco_error_is_an_fmi_error_not_an_exit(tmp_path):
-    """A model whose arena fits the implicitfast integrator but not the implicit one: the first step with
-    integrator 2 makes mju_error fire inside mj_step. The FMU returns an error with MuJoCo's message, writes no
+    """A model (two rods) whose arena fits the implicitfast integrator but not the implicit one: the first step
+    with integrator 2 makes mju_error fire inside mj_step. The FMU returns an error with MuJoCo's message, writes no
     MUJOCO_LOG.TXT, and the process lives on, its MuJoCo bindings too."""
     src = ensure_fmu("quattro_mujoco", 2, quiet=True)
     small = tmp_path / "small.fmu"
     with zipfile.ZipFile(src) as a, zipfile.ZipFile(small, "w") as b:
         for item in a.infolist():
             data = a.read(item)
-            if item.filename == "resources/quattro.xml":
+            if item.filename == "resources/quattro_two_rods.xml":
                 data = data.replace(b"<worldbody>", b"<size memory=\"32K\"/>\n  <worldbody>", 1)
             b.writestr(item, data)
     code = ("from cosim.master.fmu import FMUParticipant\n"
-            f"p = FMUParticipant({str(small)!r}, 'plant', step_ns=500000, parameters={{'integrator': 2}})\n"
+            f"p = FMUParticipant({str(small)!r}, 'plant', step_ns=500000, parameters={{'integrator': 2, 'rod_model': 1}})\n"
             "p.initialize(0)\n"
             "try:\n    p.do_step(0, 500000)\nexcept Exception as exc:\n    print('refused:', exc)\n"
             "import mujoco\n"
