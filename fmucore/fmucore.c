@@ -528,18 +528,37 @@ static void after_set(fc_instance *x, const char *fn, const unsigned int vr[], s
     (void)fn;
 }
 
+/* Reading is the hot path of a co-simulation (a plant's 150 outputs at every physics step): one pass checks
+ * the references and counts, the messages are worked out only when a check fails, and a variable's
+ * elements are copied in one block. */
 fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t nvr, void *values, size_t nvalues,
                  unsigned types, size_t elem, fc_convert_fn *convert)
 {
-    bool outputs, unused;
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
-    if (!check_all(x, fn, vr, nvr, nvalues, types, false, &outputs, &unused))
+    const fc_variable *vars = x->m->variables;
+    const size_t n_vars = x->m->n_variables;
+    size_t count = 0;
+    bool outputs = false;
+    for (size_t i = 0; i < nvr; i++) {
+        const unsigned int r = vr[i];
+        if (r >= n_vars || !(types & FC_BIT(vars[r].type))) {
+            find(x, fn, r, types);      /* says which and why */
+            return FC_ERROR;
+        }
+        const fc_causality c = vars[r].causality;
+        outputs |= c == FC_OUTPUT || c == FC_CALCULATED_PARAMETER || c == FC_LOCAL;
+        count += vars[r].count;
+    }
+    if (count != nvalues) {
+        fc_error(x, fn, "nValues = %zu but the %zu variables asked for have %zu values", nvalues, nvr, count);
         return FC_ERROR;
+    }
     fc_status rc = outputs ? before_read(x, fn) : FC_OK;
     char *out = values;
+    const char *base = x->values;
     for (size_t i = 0; i < nvr; i++) {
-        const fc_variable *v = &x->m->variables[vr[i]];
+        const fc_variable *v = &vars[vr[i]];
         if (v->causality == FC_INDEPENDENT && v->type == FC_FLOAT64) {
             double t = x->time;
             if (convert)
@@ -547,13 +566,12 @@ fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t
             else
                 memcpy(out, &t, elem);
             out += elem;
-            continue;
-        }
-        for (size_t k = 0; k < v->count; k++, out += elem) {
-            if (convert)
+        } else if (!convert) {
+            memcpy(out, base + v->offset, elem * v->count);
+            out += elem * v->count;
+        } else {
+            for (size_t k = 0; k < v->count; k++, out += elem)
                 convert(v->type, element(x, v, k), out, false);
-            else
-                memcpy(out, element(x, v, k), elem);
         }
     }
     return rc;

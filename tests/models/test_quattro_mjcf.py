@@ -1,24 +1,28 @@
 """The MuJoCo model the plant FMU carries: written exactly, with the conventions' angle and frames."""
 import mujoco
 import numpy as np
+import pytest
 
 from cosim.kinematics import DEFAULT_GEOMETRY, inverse_kinematics
 from cosim.models import quattro_mjcf as Q
 
 
-def test_the_mjcf_is_the_model_to_the_last_bit():
-    xml = Q.mjcf()
-    built = Q.build_spec().compile()
+@pytest.mark.parametrize("rod_model", list(Q.ROD_MODELS))
+def test_the_mjcf_is_the_model_to_the_last_bit(rod_model):
+    xml = Q.mjcf(rod_model=rod_model)
+    built = Q.build_spec(rod_model=rod_model).compile()
     back = mujoco.MjModel.from_xml_string(xml)
     for name in Q._EXACT + ("body_mass", "dof_damping"):
         assert np.array_equal(getattr(built, name), getattr(back, name)), name
     assert back.nkey == 1 and np.array_equal(back.key_qpos[0], back.qpos0)
+    assert (back.nv, back.neq) == ((15, 4) if rod_model == "centreline" else (34, 8))
 
 
-def test_the_hinge_angle_is_q_sign_included():
+@pytest.mark.parametrize("rod_model", list(Q.ROD_MODELS))
+def test_the_hinge_angle_is_q_sign_included(rod_model):
     """B_i = A_i + l1 R_z(theta_i) (cos q, 0, sin q) for hinge values above and below the horizontal."""
     g = DEFAULT_GEOMETRY
-    model = mujoco.MjModel.from_xml_string(Q.mjcf())
+    model = mujoco.MjModel.from_xml_string(Q.mjcf(rod_model=rod_model))
     data = mujoco.MjData(model)
     for q in (-1.0, -0.3, 0.0, 0.4):
         data.qpos[:] = model.qpos0
@@ -31,8 +35,9 @@ def test_the_hinge_angle_is_q_sign_included():
             np.testing.assert_allclose(B, expected, rtol=0, atol=1e-12)
 
 
-def test_the_model_is_assembled_where_it_is_built():
-    model = mujoco.MjModel.from_xml_string(Q.mjcf())
+@pytest.mark.parametrize("rod_model", list(Q.ROD_MODELS))
+def test_the_model_is_assembled_where_it_is_built(rod_model):
+    model = mujoco.MjModel.from_xml_string(Q.mjcf(rod_model=rod_model))
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     q = [data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"q{i}")]]
@@ -45,8 +50,11 @@ def test_the_model_is_assembled_where_it_is_built():
 
 
 def test_the_scene_names_every_moving_body_and_its_shapes():
-    model = mujoco.MjModel.from_xml_string(Q.mjcf())
+    """The scene is the two-rod model's bodies, the frames the FMU reports for either model."""
+    import json
+    model = mujoco.MjModel.from_xml_string(Q.mjcf(rod_model="two_rods"))
     scene = Q.scene(model)
+    assert json.loads(Q.scene_json()) == json.loads(json.dumps(scene))
     assert scene["frames"] == Q.MOVING_BODIES and scene["pose_outputs"] == "body_pose"
     frames = {s["frame"] for s in scene["shapes"]}
     assert frames == set(Q.MOVING_BODIES) | {"world"}
