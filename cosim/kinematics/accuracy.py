@@ -28,6 +28,14 @@ Lipschitz constant of f.
 A cone of half-angle phi is exactly the set of unit vectors whose component
 normal to u_i0 is at most sin(phi) with a positive component along u_i0, so
 the only approximation is the linearisation of eq. (21) itself.
+
+Ellipsoidal errors (a camera, cosim.kinematics.camera_accuracy): when du_i
+ranges over the ellipsoid {S_i^(1/2) w : |w| <= 1} of a symmetric positive
+semi-definite shape S_i (a camera's first-order covariance scaled to a
+confidence level), the same duality gives max |dp| = max_{|d| = 1} sum_i
+|S_i^(1/2) G_i^T d| = max sum_i sqrt(d^T G_i S_i G_i^T d): the same function
+with Q_i = G_i S_i G_i^T in place of G_i G_i^T, so the same search serves
+(``worst_direction_gain(MT, shape=S)``); the cone is S_i = sin^2(phi) I.
 """
 from __future__ import annotations
 
@@ -135,8 +143,8 @@ def _newton_polish(Q6, d):
     return _value_grad_hess(Q6, d)[0], d
 
 
-def worst_direction_gain(MT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """max over unit d of sum_i |G_i^T d| for stacked interaction matrices.
+def worst_direction_gain(MT: np.ndarray, shape: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """max over unit d of sum_i |G_i^T d| (or sum_i |S_i^(1/2) G_i^T d|) for stacked interaction matrices.
 
     f is evaluated on a fixed hemisphere grid (f is even) to find the hill of
     the global maximum, then climbed from its two best hills by a safeguarded Newton iteration on the
@@ -148,11 +156,15 @@ def worst_direction_gain(MT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ----------
     MT : ndarray, shape (..., 3k, 3)
         Stacked M^T of k observed legs (1/m).
+    shape : ndarray, shape (..., k, 3, 3), optional
+        Symmetric positive semi-definite shapes S_i of the observed legs'
+        direction-error ellipsoids (same order as the blocks of MT); default
+        the unit ball of each (the cone's sin(phi) applied by the caller).
 
     Returns
     -------
     gain : ndarray, shape (...)
-        The maximum (m per unit direction error).
+        The maximum (m per unit direction error; m with ``shape``).
     d : ndarray, shape (..., 3)
         The worst platform error direction (unit, sign arbitrary).
     """
@@ -160,8 +172,16 @@ def worst_direction_gain(MT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     batch = MT.shape[:-2]
     G = np.linalg.pinv(MT.reshape((-1,) + MT.shape[-2:]))              # M^T+, (n, 3, 3k)
     Gb = G.reshape(len(G), 3, k, 3).transpose(0, 2, 1, 3)            # G_i, (n, k, 3, 3)
-    Q6 = np.stack([np.sum(Gb[..., a, :] * Gb[..., b, :], axis=-1)      # G_i G_i^T, upper triangle
+    Hb = Gb if shape is None else Gb @ np.asarray(shape, dtype=float).reshape(Gb.shape)   # G_i S_i
+    Q6 = np.stack([np.sum(Hb[..., a, :] * Gb[..., b, :], axis=-1)      # G_i S_i G_i^T, upper triangle
                    for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))], axis=-1)
+    gain, d = _worst_gain(Q6)
+    return gain.reshape(batch), d.reshape(batch + (3,))
+
+
+def _worst_gain(Q6):
+    """max over unit d of sum_i sqrt(d^T Q_i d), Q6 (n, k, 6): gain (n,), d (n, 3)."""
+    k = Q6.shape[1]
     quad = (Q6.reshape(-1, 6) @ _GRID_MONOMIALS.T).reshape(len(Q6), k, -1)  # one BLAS call
     on_grid = np.sqrt(np.maximum(quad, 0.0, out=quad), out=quad).sum(axis=1)  # (n, grid)
     # climb the best grid hill and the best one at least 45 degrees from it: two
@@ -172,9 +192,7 @@ def worst_direction_gain(MT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(Q6)
     gains, dirs = _newton_polish(np.concatenate([Q6, Q6]), np.concatenate([_GRID[first], _GRID[second]]))
     pick = np.where(gains[:n] >= gains[n:], 0, 1)
-    gain = gains.reshape(2, n)[pick, np.arange(n)]
-    d = dirs.reshape(2, n, 3)[pick, np.arange(n)]
-    return gain.reshape(batch), d.reshape(batch + (3,))
+    return gains.reshape(2, n)[pick, np.arange(n)], dirs.reshape(2, n, 3)[pick, np.arange(n)]
 
 
 def max_position_error(P, legs, phi_rad: float, geometry: Geometry = DEFAULT_GEOMETRY,

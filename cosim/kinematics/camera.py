@@ -795,8 +795,9 @@ class RodView:
     noise, ``lines`` (2, 3) the fitted image lines, ``planes`` (2, 3) their
     interpretation planes, ``u`` (3,) the measured direction and ``cov``
     (3, 3) its first-order covariance at the measurement (rad^2);
-    ``cov_unit`` the same per unit sigma_n^2 (px^-2; its shape weights the
-    fusion, and it exists without noise).
+    ``cov_unit`` the same per unit sigma_n^2 (px^-2), and ``plane_cov_unit``
+    (2, 3, 3) the planes' normals' covariances per unit sigma_n^2 (they weight
+    the fusion, and exist without noise).
     """
 
     status: int
@@ -807,6 +808,7 @@ class RodView:
     u: np.ndarray | None = None
     cov: np.ndarray | None = None
     cov_unit: np.ndarray | None = None
+    plane_cov_unit: np.ndarray | None = None
 
     @property
     def visible(self) -> bool:
@@ -886,9 +888,9 @@ def observe_rod(camera: Camera, B, C, radius_m: float, edge: EdgeModel = EdgeMod
                              "are needed")
         z = [z[j, :len(p)] for j, p in enumerate(pts)]
     noisy = add_edge_noise(pts, edge, rng, z)
-    u, cov_unit, lines, planes = measure_from_edges(camera, noisy)
+    u, cov_unit, lines, planes, plane_cov = measure_from_edges(camera, noisy)
     return RodView(status=VISIBLE, points_px=noisy, points_true_px=pts, lines=lines, planes=planes, u=u,
-                   cov=edge.sigma_n_px ** 2 * cov_unit, cov_unit=cov_unit)
+                   cov=edge.sigma_n_px ** 2 * cov_unit, cov_unit=cov_unit, plane_cov_unit=plane_cov)
 
 
 def add_edge_noise(points, edge: EdgeModel, rng=None, std_normal=None, draws: int | None = None) -> list:
@@ -923,13 +925,19 @@ def measure_from_edges(camera: Camera, points):
 
     points: two arrays (..., n_j, 2) (px), ordered from the rod's B end. Returns
     u (..., 3), cov_unit (..., 3, 3) (the covariance per unit sigma_n^2,
-    evaluated at the measurement), lines (..., 2, 3) and planes (..., 2, 3).
+    evaluated at the measurement), lines (..., 2, 3), planes (..., 2, 3) and
+    plane_cov_unit (..., 2, 3, 3), the planes' normals' covariances per unit sigma_n^2.
     """
     lines = np.stack([fit_line(p) for p in points], axis=-2)
     planes = line_to_plane(camera, lines)
     rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
     u = direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
-    return u, rod_covariance_at(camera, points, lines, u, 1.0), lines, planes
+    Cl = np.stack([line_covariance_from_points(p, 1.0) for p in points], axis=-3)     # (..., 2, 3, 3)
+    Jn = line_to_plane_jacobian(camera, lines)
+    Cn = Jn @ Cl @ np.swapaxes(Jn, -1, -2)
+    Ju1, Ju2 = direction_jacobians(planes[..., 0, :], planes[..., 1, :], u)
+    cov = Ju1 @ Cn[..., 0, :, :] @ np.swapaxes(Ju1, -1, -2) + Ju2 @ Cn[..., 1, :, :] @ np.swapaxes(Ju2, -1, -2)
+    return u, cov, lines, planes, Cn
 
 
 def direction_from_points(camera: Camera, points) -> np.ndarray:
@@ -1110,6 +1118,60 @@ def fuse_directions(u, cov, valid):
     return fused, cov_f, ok
 
 
+def fuse_planes(planes, plane_cov, valid, sign_ref, iterations: int = 3):
+    """The direction common to many interpretation planes: weighted least squares on the sphere.
+
+    Every plane of every visible rod of a leg, in every camera, contains the
+    leg's direction (the rods are parallel). The estimate minimises
+    sum_j w_j (n_j . u)^2 over unit u: the eigenvector of A = sum_j w_j n_j n_j^T
+    with the smallest eigenvalue, with w_j = 1 / (u^T Cov(n_j) u) the inverse
+    variance of the residual n_j . u (re-weighted ``iterations`` times from the
+    unweighted solution). For the two planes of one rod it is their cross
+    product; to first order it is the information-weighted mean of the rods'
+    directions (their information is T^T A_rod T), but it never linearises
+    about a single view's direction, whose depth error can reach a tenth of a
+    radian. Its first-order covariance is T (T^T A T)^-1 T^T, T a basis of the
+    plane normal to u.
+
+    Parameters
+    ----------
+    planes : array_like (..., m, 3)
+        Unit normals.
+    plane_cov : array_like (..., m, 3, 3)
+        Their covariances (any common scale: the result's covariance has it).
+    valid : array_like (..., m) bool
+    sign_ref : array_like (..., 3)
+        The result is oriented to u . sign_ref > 0 (e.g. the sum of the rods'
+        oriented directions).
+
+    Returns
+    -------
+    u : ndarray (..., 3), cov : ndarray (..., 3, 3), ok : ndarray (...) bool
+        NaN where fewer than two valid planes.
+    """
+    n = np.where(np.asarray(valid)[..., None], np.nan_to_num(np.asarray(planes, dtype=float)), 0.0)
+    Cn = np.where(np.asarray(valid)[..., None, None], np.nan_to_num(np.asarray(plane_cov, dtype=float)), 0.0)
+    ok = np.asarray(valid).sum(axis=-1) >= 2
+    outer = n[..., :, None] * n[..., None, :]                               # (..., m, 3, 3)
+    A = outer.sum(axis=-3)
+    u = np.linalg.eigh(A)[1][..., 0]
+    for _ in range(iterations):
+        var = np.einsum("...i,...mij,...j->...m", u, Cn, u)
+        w = np.where(var > 0, 1.0 / np.where(var > 0, var, 1.0), 0.0)
+        A = np.einsum("...m,...mij->...ij", w, outer)
+        u = np.linalg.eigh(A)[1][..., 0]
+    u = np.where((np.sum(u * np.asarray(sign_ref, dtype=float), axis=-1) < 0)[..., None], -u, u)
+    T = tangent_basis(u)
+    H = np.swapaxes(T, -1, -2) @ A @ T
+    a, b, c = H[..., 0, 0], H[..., 0, 1], H[..., 1, 1]
+    det = a * c - b * b
+    ok = ok & (det > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
+        cov = T @ inv @ np.swapaxes(T, -1, -2)
+    return (np.where(ok[..., None], u, np.nan), np.where(ok[..., None, None], cov, np.nan), ok)
+
+
 # -- legs: every rod, every camera ----------------------------------------------------------------------
 @dataclass(eq=False)
 class LegMeasurement:
@@ -1131,6 +1193,10 @@ class LegMeasurement:
 def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), rng=None, legs=None,
                  occ: Occluders | None = None, std_normal=None) -> LegMeasurement:
     """Measure the leg directions from images of the rods, through every camera of a rig.
+
+    Each visible rod in each camera gives its direction (:func:`observe_rod`,
+    the cross product of its two planes); a leg's direction fuses all the
+    planes of its visible rods in every camera (:func:`fuse_planes`).
 
     Parameters
     ----------
@@ -1161,8 +1227,10 @@ def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), 
         raise InputError(f"rods must be (4 legs, 2 rods, 2 ends, 3) in m, got shape {rods.shape}")
     wanted = set(range(1, N_LEGS + 1) if legs is None else legs)
     views = [[[RodView(status=OUTSIDE) for _ in range(N_RODS)] for _ in range(N_LEGS)] for _ in rig]
-    u_all = np.full((N_LEGS, len(rig) * N_RODS, 3), np.nan)
-    cov_all = np.full((N_LEGS, len(rig) * N_RODS, 3, 3), np.nan)
+    m = len(rig) * N_RODS
+    planes = np.full((N_LEGS, 2 * m, 3), np.nan)
+    plane_cov = np.full((N_LEGS, 2 * m, 3, 3), np.nan)
+    sign_ref = np.zeros((N_LEGS, 3))
     for k, cam in enumerate(rig):
         for i in range(N_LEGS):
             if i + 1 not in wanted:
@@ -1173,11 +1241,13 @@ def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), 
                                    occ=occ, rod_flat_index=2 * i + j)
                 views[k][i][j] = view
                 if view.visible:
-                    u_all[i, k * N_RODS + j] = view.u
-                    cov_all[i, k * N_RODS + j] = view.cov_unit
-    valid = np.all(np.isfinite(u_all), axis=-1)
-    # every edge point has the same noise, so the weights depend on the covariances' shape only
-    u, cov, ok = fuse_directions(u_all, cov_all, valid)
+                    at = 2 * (k * N_RODS + j)
+                    planes[i, at:at + 2] = view.planes
+                    plane_cov[i, at:at + 2] = view.plane_cov_unit
+                    sign_ref[i] += view.u
+    valid = np.all(np.isfinite(planes), axis=-1)
+    # every edge point has the same noise: the weights need the covariances' shape only
+    u, cov, ok = fuse_planes(planes, plane_cov, valid, sign_ref)
     cov = edge.sigma_n_px ** 2 * cov
     u_true = _unit(rods[:, 0, 1] - rods[:, 0, 0])
     err = np.where(ok, angle_between(np.nan_to_num(u), u_true), np.nan)

@@ -355,12 +355,14 @@ def test_leg_covariance_with_occlusion_agrees_with_the_pipeline_spread(cam):
                for j in range(2)]
         full = [cm.edge_points(cam, cm.rod_geometry(cam, *rods[leg, j], R_ROD, edge), edge) for j in range(2)]
         hidden += sum(len(f) - len(p) for j in range(2) for p, f in zip(pts[j], full[j]))
-        u, cu = [], []
+        planes, pcov, ref = [], [], 0.0
         for j in range(2):
-            uj, cj, _, _ = cm.measure_from_edges(cam, cm.add_edge_noise(pts[j], edge, rng, draws=K))
-            u.append(uj)
-            cu.append(cj)
-        fused, _, fine = cm.fuse_directions(np.stack(u, axis=1), np.stack(cu, axis=1), np.ones((K, 2), bool))
+            uj, _, _, nj, cnj = cm.measure_from_edges(cam, cm.add_edge_noise(pts[j], edge, rng, draws=K))
+            planes.append(nj)
+            pcov.append(cnj)
+            ref = ref + uj
+        fused, _, fine = cm.fuse_planes(np.concatenate(planes, axis=1), np.concatenate(pcov, axis=1),
+                                        np.ones((K, 4), bool), ref)
         assert fine.all()
         errors = fused - leg_directions(P)[leg]
         vals, vecs = np.linalg.eigh(cov[leg])

@@ -1,0 +1,200 @@
+"""Eq. (21) with a camera: the platform error that pixel noise causes through the image-to-direction mapping.
+
+The paper's accuracy analysis bounds each observed direction's error by a
+cone of half-angle phi; with a camera the error is not isotropic. To first
+order (cosim.kinematics.camera, docs/camera.md) the fused direction of leg i
+has a Gaussian error of covariance Sigma_i (rad^2, rank 2, tangent to the
+sphere) proportional to the edge noise sigma_n^2: large across the line of
+sight (the depth tilt, amplified by about d / 2r) and small in the image
+plane. Its k-sigma confidence ellipsoid {du : du^T Sigma_i^+ du <= k^2} takes
+the cone's place, and eq. (21)'s worst platform error over the product of
+these ellipsoids is max_{|d| = 1} sum_i k sqrt(d^T G_i Sigma_i G_i^T d), with
+M^T+ = [G_1 .. G_k]: :func:`cosim.kinematics.accuracy.worst_direction_gain`
+with ``shape = k^2 Sigma``. The same first order gives the platform's
+covariance G Sigma G^T (sum over the observed legs), whose largest standard
+deviation is reported beside the worst case.
+
+The image-to-direction mapping has singular configurations of its own (the
+paper's last paragraph of section IV): a rod seen end-on (its image lines
+shrink and their angles are undetermined), a rod far away or seen edge-on in
+a way that makes its two interpretation planes nearly parallel (the gain
+d / 2r grows), and a rod leaving the image or hidden. The first two make
+Sigma_i grow without bound; the last two remove the leg. Positions where an
+observed leg is not seen give NaN.
+
+Equivalent angular error (to compare with the paper's 0.01 deg cone): the
+project's angular noise model draws each error uniformly over the spherical
+cap of half-angle phi, whose RMS angle is phi / sqrt(2) for small phi
+(E[theta^2] = phi^2 / 2 for a uniform disc of radius phi). A camera whose
+direction error has RMS angle sqrt(trace Sigma_i) is therefore matched, in
+RMS, by the cone of half-angle phi_eq = sqrt(2 trace Sigma_i)
+(:func:`equivalent_cone_rad`). The 1-sigma ellipse itself lies inside the
+cone of half-angle sqrt(lambda_max(Sigma_i)).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cosim.errors import InputError
+from cosim.kinematics.accuracy import worst_direction_gain
+from cosim.kinematics.camera import (EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
+                                     quattro_rods)
+from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, leg_index, parse_legs
+from cosim.kinematics.jacobians import interaction_matrices, stack
+from cosim.kinematics.quattro import inverse_kinematics, leg_directions
+
+
+def camera_leg_covariance(P, cameras, rod_radius_m: float, edge: EdgeModel = EdgeModel(),
+                          arm_radius_m: float | None = None, geometry: Geometry = DEFAULT_GEOMETRY,
+                          strict: bool = True):
+    """First-order covariance of every leg's measured direction at platform positions P.
+
+    Parameters
+    ----------
+    P : array_like (..., 3)
+        Platform positions (m).
+    cameras : Camera or sequence of Camera
+    rod_radius_m : float
+        Radius of the parallelogram rods (m), the plant's ``rod_radius_m``.
+    edge : EdgeModel
+        Edge extraction, with the pixel noise ``sigma_px``.
+    arm_radius_m : float, optional
+        Radius of the proximal arms (m); given, they may hide rods.
+    strict : bool
+        False: unreachable positions give NaN instead of raising.
+
+    Returns
+    -------
+    cov : ndarray (..., 4, 3, 3)
+        rad^2; NaN where a leg is not seen or P unreachable.
+    visible : ndarray (..., 4) bool
+    status : ndarray (..., n_cam, 4, 2) int
+        Every rod's visibility code (cosim.kinematics.camera.VISIBILITY).
+    """
+    rig = as_rig(cameras)
+    P = np.asarray(P, dtype=float)
+    q = inverse_kinematics(P, geometry, strict=strict)
+    ok = np.all(np.isfinite(q), axis=-1)
+    cov = np.full(P.shape[:-1] + (4, 3, 3), np.nan)
+    visible = np.zeros(P.shape[:-1] + (4,), dtype=bool)
+    status = np.zeros(P.shape[:-1] + (len(rig), 4, 2), dtype=int)
+    if np.any(ok):
+        rods = quattro_rods(P[ok], q[ok], geometry)
+        occ = quattro_occluders(rods, rod_radius_m, arm_radius_m, geometry)
+        cov[ok], visible[ok], status[ok] = leg_direction_covariance(rig, rods, rod_radius_m, edge, occ)
+    return cov, visible, status
+
+
+@dataclass(frozen=True)
+class CameraAccuracy:
+    """Eq. (21) with a camera at platform positions (arrays over the positions' shape ``...``).
+
+    Attributes
+    ----------
+    max_error_m : ndarray (...)
+        Worst platform position error over the observed legs' k-sigma
+        direction ellipsoids (m); NaN where unreachable or a leg is unseen.
+    std_m : ndarray (...)
+        Largest standard deviation of the platform position (m).
+    visible : ndarray (...) bool
+        Every observed leg is seen.
+    direction_std_rad : ndarray (..., k)
+        Each observed leg's largest direction standard deviation (rad).
+    direction_rms_rad : ndarray (..., k)
+        Each observed leg's RMS direction error, sqrt(trace Sigma_i) (rad).
+    k_sigma : float
+    """
+
+    max_error_m: np.ndarray
+    std_m: np.ndarray
+    visible: np.ndarray
+    direction_std_rad: np.ndarray
+    direction_rms_rad: np.ndarray
+    k_sigma: float
+
+
+def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFAULT_GEOMETRY,
+                   q=None) -> tuple[np.ndarray, np.ndarray]:
+    """Worst-case (k-sigma ellipsoids) and largest standard deviation of the platform error.
+
+    Parameters
+    ----------
+    P : array_like (..., 3)
+        Reachable platform positions (m).
+    legs : observed legs (1-based)
+    cov : array_like (..., 4, 3, 3)
+        Direction covariances of all four legs (rad^2); only the observed are used.
+    k_sigma : float
+        Confidence level of the ellipsoids.
+
+    Returns
+    -------
+    max_error_m, std_m : ndarray (...)
+    """
+    legs = parse_legs(legs)
+    if not (math.isfinite(k_sigma) and k_sigma > 0):
+        raise InputError(f"k_sigma must be a positive number, got {k_sigma!r}")
+    P = np.asarray(P, dtype=float)
+    if q is None:
+        q = inverse_kinematics(P, geometry)
+    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    S = np.asarray(cov, dtype=float)[..., leg_index(legs), :, :]
+    gain, _ = worst_direction_gain(MT, shape=k_sigma ** 2 * S)
+    G = np.linalg.pinv(MT)                                                   # (..., 3, 3k)
+    k = len(legs)
+    Gb = G.reshape(G.shape[:-1] + (k, 3))                                   # (..., 3, k, 3)
+    Sp = np.einsum("...aic,...icd,...bid->...ab", Gb, S, Gb)
+    std = np.sqrt(np.maximum(np.linalg.eigvalsh(Sp)[..., -1], 0.0))
+    return gain, std
+
+
+def max_position_error_camera(P, legs, cameras, rod_radius_m: float, edge: EdgeModel = EdgeModel(),
+                              k_sigma: float = 1.0, arm_radius_m: float | None = None,
+                              geometry: Geometry = DEFAULT_GEOMETRY, strict: bool = True) -> CameraAccuracy:
+    """Eq. (21) with the camera: the worst platform error for pixel noise ``edge.sigma_px``.
+
+    Parameters
+    ----------
+    P : array_like (..., 3)
+        Platform positions (m).
+    legs : observed legs
+    cameras : Camera or sequence of Camera
+    rod_radius_m : float
+    edge : EdgeModel
+    k_sigma : float
+        The direction errors range over their k-sigma ellipsoids (default 1).
+    arm_radius_m : float, optional
+        The arms may hide rods when given.
+    strict : bool
+        False: unreachable positions give NaN instead of raising.
+
+    Returns
+    -------
+    CameraAccuracy
+    """
+    legs = parse_legs(legs)
+    if not (math.isfinite(k_sigma) and k_sigma > 0):
+        raise InputError(f"k_sigma must be a positive number, got {k_sigma!r}")
+    P = np.asarray(P, dtype=float)
+    cov, visible, _ = camera_leg_covariance(P, cameras, rod_radius_m, edge, arm_radius_m, geometry, strict)
+    idx = leg_index(legs)
+    seen = np.all(visible[..., idx], axis=-1)
+    S = cov[..., idx, :, :]
+    vals = np.linalg.eigvalsh(np.where(seen[..., None, None, None], S, 0.0))
+    dir_std = np.where(seen[..., None], np.sqrt(np.maximum(vals[..., -1], 0.0)), np.nan)
+    dir_rms = np.where(seen[..., None], np.sqrt(np.maximum(vals.sum(axis=-1), 0.0)), np.nan)
+    worst = np.full(P.shape[:-1], np.nan)
+    std = np.full(P.shape[:-1], np.nan)
+    if np.any(seen):
+        worst[seen], std[seen] = position_error(P[seen], legs, cov[seen], k_sigma, geometry)
+    return CameraAccuracy(max_error_m=worst, std_m=std, visible=seen, direction_std_rad=dir_std,
+                          direction_rms_rad=dir_rms, k_sigma=float(k_sigma))
+
+
+def equivalent_cone_rad(cov) -> np.ndarray:
+    """Half-angle (rad) of the cone whose uniform cap has the RMS angle of a direction error of
+    covariance cov (..., 3, 3): sqrt(2 trace cov) (module docstring)."""
+    return np.sqrt(2.0 * np.trace(np.asarray(cov, dtype=float), axis1=-2, axis2=-1))
