@@ -378,3 +378,111 @@ def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY
     if linear_max_m is None:
         _plain_log_ticks(bar)
     return _save(fig, stem, pdf)
+
+
+@_styled
+def camera_study_figure(study, stem, pdf: bool = False) -> list[Path]:
+    """The camera study (cosim.analysis.camera_study) in six panels.
+
+    Every value is the worst direction standard deviation (deg, largest axis of the first-order error
+    ellipse) over all four legs and the study poses; grey or missing: some leg unseen at some pose.
+    """
+    import matplotlib
+    from matplotlib.colors import LogNorm
+    from cosim.analysis.camera_study import LEG_SETS, PAPER_PHI_RAD
+    key = format_legs(LEG_SETS[-1])
+    paper = math.degrees(PAPER_PHI_RAD)
+
+    def worst(r):
+        return r.worst_std_deg[key] if r.visible_all[key] else math.nan
+
+    fig = _figure(8.2)
+    axes = fig.subplots(3, 2)
+    # (a) one camera over azimuth and height
+    ax = axes[0, 0]
+    singles = study.by_sweep("single")
+    az = sorted({r.azimuths_deg[0] for r in singles})
+    el = sorted({r.height_m for r in singles})
+    grid = np.full((len(el), len(az)), np.nan)
+    for r in singles:
+        grid[el.index(r.height_m), az.index(r.azimuths_deg[0])] = worst(r)
+    finite = grid[np.isfinite(grid)]
+    norm = LogNorm(finite.min(), finite.max()) if finite.size else LogNorm(1e-3, 1)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
+    img = ax.pcolormesh(az, [1e3 * z for z in el], np.ma.masked_invalid(grid), norm=norm, cmap=cmap,
+                        shading="nearest")
+    for t in DEFAULT_GEOMETRY.theta:
+        ax.axvline(math.degrees(t) % 360, color="w", lw=0.8, ls=":")
+    ax.set_xlabel("azimuth (deg; dotted: legs)")
+    ax.set_ylabel("camera height (mm)")
+    ax.set_title("(a) one camera, radius 1.5 m", fontsize=8)
+    fig.colorbar(img, ax=ax, label="worst dir. std (deg)")
+    # (b) pairs over their separation, best first azimuth, per height
+    ax = axes[0, 1]
+    pairs = study.by_sweep("pair")
+    for k, e in enumerate(sorted({r.height_m for r in pairs})):
+        seps = sorted({r.azimuths_deg[1] - r.azimuths_deg[0] for r in pairs})
+        best = [np.nanmin([worst(r) for r in pairs if r.height_m == e
+                           and r.azimuths_deg[1] - r.azimuths_deg[0] == s] + [np.nan]) for s in seps]
+        ax.plot(seps, best, marker="o", ms=3, color=_LEG_COLOURS[k % 4], ls=_LEG_STYLES[k % 4],
+                label=f"height {1e3 * e:g} mm")
+    ax.set_yscale("log")
+    ax.axhline(paper, color="k", lw=0.8, ls="--", label="0.01 deg (paper's cone)")
+    ax.set_xlabel("azimuth separation (deg)")
+    ax.set_ylabel("worst dir. std (deg)")
+    ax.set_title("(b) two cameras, best first azimuth", fontsize=8)
+    ax.legend(fontsize=6)
+    # (c) the best pair's radius
+    ax = axes[1, 0]
+    dist = study.by_sweep("radius")
+    ax.plot([r.radius_m for r in dist], [worst(r) for r in dist], marker="o", ms=3)
+    ax.axhline(paper, color="k", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_xlabel("post radius (m)")
+    ax.set_ylabel("worst dir. std (deg)")
+    ax.set_title("(c) best pair, radius (lens refitted)", fontsize=8)
+    # (d) number of cameras on the best pair's ring
+    ax = axes[1, 1]
+    count = study.by_sweep("count")
+    ax.plot([r.n_cameras for r in count], [worst(r) for r in count], marker="o", ms=3)
+    ax.axhline(paper, color="k", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_xticks([1, 2, 3, 4])
+    ax.set_xlabel("cameras")
+    ax.set_ylabel("worst dir. std (deg)")
+    ax.set_title("(d) number of cameras", fontsize=8)
+    # (e) resolution
+    ax = axes[2, 0]
+    res = study.by_sweep("resolution")
+    for k, n in enumerate(sorted({r.n_cameras for r in res})):
+        rows = [r for r in res if r.n_cameras == n]
+        ax.plot([r.resolution_px[0] for r in rows], [worst(r) for r in rows], marker="o", ms=3,
+                color=_LEG_COLOURS[k], ls=_LEG_STYLES[k], label=f"best {n}-camera rig")
+    ax.axhline(paper, color="k", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("image width (px; 4:3, same field of view)")
+    ax.set_ylabel("worst dir. std (deg)")
+    ax.set_title("(e) resolution", fontsize=8)
+    ax.legend(fontsize=6)
+    # (f) pixel noise at the recommended rig
+    ax = axes[2, 1]
+    noise = study.by_sweep("noise")
+    ax.plot([r.sigma_px for r in noise], [worst(r) for r in noise], marker="o", ms=3, label="first order")
+    mc = study.monte_carlo
+    if mc:
+        ax.plot([study.edge.sigma_px], [max(mc["rms_angle_deg"])], marker="x", ls="none", color="k",
+                label="Monte Carlo, max RMS angle at the goal")
+    ax.axhline(paper, color="k", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("edge noise (px)")
+    ax.set_ylabel("worst dir. std (deg)")
+    r = study.recommended
+    ax.set_title(f"(f) noise, recommended rig ({r.n_cameras} cam., {r.resolution_px[0]}x{r.resolution_px[1]})",
+                 fontsize=8)
+    ax.legend(fontsize=6)
+    fig.suptitle("Camera study: worst leg-direction error over the study poses (first order)", fontsize=9)
+    stem = Path(stem)
+    files = _save(fig, stem, pdf)
+    return files

@@ -280,6 +280,52 @@ class Camera:
                 "intrinsics": self.intrinsics.as_dict()}
 
 
+def ring_camera(azimuth_rad: float, elevation_rad: float, distance_m: float, target_m, intrinsics: Intrinsics,
+                name: str = "camera") -> Camera:
+    """A camera at ``distance_m`` from ``target_m``, seen from it at azimuth (about z, from x) and
+    elevation (above the horizontal), looking at it with the base z up the image."""
+    if not (math.isfinite(distance_m) and distance_m > 0):
+        raise InputError(f"camera {name}: distance must be positive in m, got {distance_m!r}")
+    if not abs(elevation_rad) < math.pi / 2:
+        raise InputError(f"camera {name}: elevation must be within (-90, 90) degrees, got "
+                         f"{math.degrees(elevation_rad)!r}")
+    ce = math.cos(elevation_rad)
+    offset = distance_m * np.array([ce * math.cos(azimuth_rad), ce * math.sin(azimuth_rad), math.sin(elevation_rad)])
+    target = np.asarray(target_m, dtype=float)
+    return Camera.look_at(target + offset, target, intrinsics, name=name)
+
+
+#: the camera study's recommendation (cosim.analysis.camera_study; reasons in docs/camera.md): two cameras on
+#: posts 1.5 m from the z axis at azimuths 0 and 180 deg (between legs 2 and 3, and 1 and 4), at the height of the
+#: motor axes, looking at (0, 0, -0.6) m; 2048 x 1536 px over a 60 deg horizontal field (the study's fitted
+#: lens, 58.8 deg, rounded up to keep a margin)
+DEFAULT_RIG_AZIMUTHS_DEG = (0.0, 180.0)
+DEFAULT_RIG_HEIGHT_M = 0.0
+DEFAULT_RIG_RADIUS_M = 1.5
+DEFAULT_RIG_TARGET_M = (0.0, 0.0, -0.6)
+DEFAULT_RIG_FOV_DEG = 60.0
+DEFAULT_RIG_RESOLUTION_PX = (2048, 1536)
+
+
+def post_camera(azimuth_rad: float, height_m: float, radius_m: float, target_m, intrinsics: Intrinsics,
+                name: str = "camera") -> Camera:
+    """A camera on a post at horizontal radius ``radius_m`` and azimuth (from x, about z), at height
+    ``height_m``, looking at ``target_m`` with the base z up the image."""
+    if not (math.isfinite(radius_m) and radius_m > 0):
+        raise InputError(f"camera {name}: post radius must be positive in m, got {radius_m!r}")
+    position = np.array([radius_m * math.cos(azimuth_rad), radius_m * math.sin(azimuth_rad), float(height_m)])
+    return Camera.look_at(position, target_m, intrinsics, name=name)
+
+
+def default_rig(resolution_px=None, fov_rad: float | None = None) -> tuple[Camera, ...]:
+    """The recommended rig (DEFAULT_RIG_*), optionally at another resolution or field of view."""
+    res = DEFAULT_RIG_RESOLUTION_PX if resolution_px is None else tuple(resolution_px)
+    fov = math.radians(DEFAULT_RIG_FOV_DEG) if fov_rad is None else fov_rad
+    intr = Intrinsics.from_fov(fov, res)
+    return tuple(post_camera(math.radians(a), DEFAULT_RIG_HEIGHT_M, DEFAULT_RIG_RADIUS_M, DEFAULT_RIG_TARGET_M,
+                             intr, name=f"cam{k + 1}") for k, a in enumerate(DEFAULT_RIG_AZIMUTHS_DEG))
+
+
 def as_rig(cameras) -> tuple[Camera, ...]:
     """A camera or a sequence of cameras as a tuple; InputError when empty or not cameras."""
     if isinstance(cameras, Camera):
@@ -539,7 +585,7 @@ class EdgeModel:
     quantisation_px: float = 0.0
     spacing_px: float = 1.0
     end_margin_m: float = 0.025
-    min_points: int = 10
+    min_points: int = 20
     min_width_px: float = 2.0
     min_view_angle_rad: float = math.radians(5.0)
     near_m: float = 0.01
@@ -644,13 +690,31 @@ def occluded(c, X, occ: Occluders, rod_flat_index) -> np.ndarray:
     """(..., m) bool: the segment from the optical centre c (3,) to each point X (..., m, 3) passes
     within an occluder's radius (other than rod ``rod_flat_index``, (...,) int or int).
 
-    ``occ.segments`` is (..., n, 2, 3) with the same leading axes as X.
+    ``occ.segments`` is (..., n, 2, 3) with leading axes that broadcast with X's.
+    Every segment starts at c, so in the closest-point construction of
+    :func:`_segment_distance` (ray d1 = X - c, occluder from A with d2 = B - A,
+    p2 = A - c) only d1 . p2 and d1 . d2 depend on both: two matrix products,
+    the rest per ray or per occluder, and the squared distance
+    |s d1 - p2 - t d2|^2 expanded in those dot products.
     """
-    X = np.asarray(X, dtype=float)
-    seg = occ.segments[..., None, :, :, :]                     # (..., 1, n, 2, 3)
-    p1 = np.broadcast_to(np.asarray(c, dtype=float), X.shape)[..., :, None, :]
-    dist = _segment_distance(p1, X[..., :, None, :], seg[..., 0, :], seg[..., 1, :])   # (..., m, n)
-    hit = dist < occ.radii
+    c = np.asarray(c, dtype=float)
+    d1 = np.asarray(X, dtype=float) - c                                     # (..., m, 3)
+    A, B = occ.segments[..., 0, :], occ.segments[..., 1, :]                 # (..., n, 3)
+    p2, d2 = A - c, B - A
+    a = np.sum(d1 * d1, axis=-1)[..., :, None]                              # (..., m, 1)
+    e = np.sum(d2 * d2, axis=-1)[..., None, :]                              # (..., 1, n)
+    f = np.sum(d2 * p2, axis=-1)[..., None, :]
+    pp = np.sum(p2 * p2, axis=-1)[..., None, :]
+    cp = d1 @ np.swapaxes(p2, -1, -2)                                       # d1 . p2, (..., m, n)
+    b = d1 @ np.swapaxes(d2, -1, -2)                                        # d1 . d2
+    denom = a * e - b * b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(denom > 1e-12 * a * e, np.clip((cp * e - b * f) / denom, 0.0, 1.0), 0.0)
+        t = (b * s - f) / e
+        s = np.where(t < 0, np.clip(cp / a, 0.0, 1.0), np.where(t > 1, np.clip((b + cp) / a, 0.0, 1.0), s))
+        t = np.clip(t, 0.0, 1.0)
+    dist2 = s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + pp
+    hit = dist2 < occ.radii ** 2
     own = occ.rod_index == np.asarray(rod_flat_index)[..., None, None]
     return np.any(hit & ~own, axis=-1)
 
@@ -751,7 +815,7 @@ def rod_geometry(camera: Camera, B, C, radius_m: float, edge: EdgeModel = EdgeMo
     ray_mid = 0.5 * (B + C) - c
     sin_view = np.linalg.norm(np.cross(_unit(ray_mid), u), axis=-1)
     status[(status == VISIBLE) & (sin_view < math.sin(edge.min_view_angle_rad))] = END_ON
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):
         gen = np.stack([B[..., None, :] - radius_m * n, C[..., None, :] - radius_m * n], axis=-2)  # (..., 2, 2, 3)
         margin = np.minimum(edge.end_margin_m, 0.49 * length)[..., None, None]
         G0 = gen[..., 0, :] + margin * u[..., None, :]
@@ -1036,7 +1100,8 @@ def rod_direction_covariance(camera: Camera, B, C, radius_m: float, edge: EdgeMo
         m = (w[..., None] * p).sum(axis=-2) / n_bins[..., None]
     status = geo.status.copy()
     status[(status == VISIBLE) & np.any(~(N >= edge.min_points), axis=-1)] = OCCLUDED
-    Cl = line_covariance_from_moments(t, m, N, S2, edge.sigma_n_px if sigma_n_px is None else sigma_n_px)          # (..., 2, 3, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):          # unseen lines have N = 0: NaN, masked below
+        Cl = line_covariance_from_moments(t, m, N, S2, edge.sigma_n_px if sigma_n_px is None else sigma_n_px)          # (..., 2, 3, 3)
     u = _unit(np.asarray(C, dtype=float) - np.asarray(B, dtype=float))
     u = np.broadcast_to(u, shape + (3,))
     with np.errstate(invalid="ignore", divide="ignore"):

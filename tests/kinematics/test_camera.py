@@ -492,3 +492,27 @@ def test_quattro_rods_are_parallel_and_spaced_as_the_geometry_says():
     assert np.allclose(axis, DEFAULT_GEOMETRY.l2 * u[..., None, :])
     gap = rods[..., 1, 0, :] - rods[..., 0, 0, :]
     assert np.allclose(gap, DEFAULT_GEOMETRY.rod_spacing * DEFAULT_GEOMETRY.y)
+
+
+def test_the_occlusion_test_agrees_with_the_general_segment_distance():
+    rng = np.random.default_rng(18)
+    rods = cm.quattro_rods(np.array([0.05, -0.1, -0.8]))
+    occ = cm.quattro_occluders(rods, 0.03, 0.05)                  # fat capsules: many hits
+    c = np.array([1.5, 0.2, -0.4])
+    X = rng.uniform([-0.5, -0.5, -1.0], [0.5, 0.5, -0.2], size=(4000, 3))
+    fast = cm.occluded(c, X, occ, 3)
+    seg = occ.segments
+    dist = cm._segment_distance(np.broadcast_to(c, X.shape)[:, None, :], X[:, None, :], seg[None, :, 0], seg[None, :, 1])
+    slow = np.any((dist < occ.radii) & (occ.rod_index != 3), axis=-1)
+    assert 0.05 < fast.mean() < 0.95
+    margin = np.abs(dist - occ.radii).min(axis=-1) > 1e-9          # not on a boundary to rounding
+    assert np.array_equal(fast[margin], slow[margin])
+    # and the general distance against brute force on a few pairs
+    for k in range(20):
+        p1, q1, p2, q2 = rng.normal(size=(4, 3))
+        grid = np.linspace(0, 1, 801)
+        pts1 = p1 + grid[:, None] * (q1 - p1)
+        pts2 = p2 + grid[:, None] * (q2 - p2)
+        brute = np.min(np.linalg.norm(pts1[:, None] - pts2[None], axis=-1))
+        assert cm._segment_distance(p1, q1, p2, q2) == pytest.approx(brute, abs=5e-3)
+        assert cm._segment_distance(p1, q1, p2, q2) <= brute + 1e-12
