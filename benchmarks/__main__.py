@@ -9,7 +9,11 @@ import platform
 import sys
 import time
 
-MODULES = ["bench_plant", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis", "bench_sweep"]
+# the camera benchmark renders headless: MuJoCo reads MUJOCO_GL when it is first imported (by any benchmark)
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+MODULES = ["bench_plant", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis", "bench_sweep",
+           "bench_camera"]
 
 
 def machine() -> dict:

@@ -1,8 +1,13 @@
 """Shared fixtures: seeded samples of the workspace."""
-import numpy as np
+import os
+
+# MuJoCo picks its OpenGL backend at its first import: headless EGL, for the rendering tests (nothing else renders)
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
 import pytest
 
-from cosim.kinematics import reach_margin
+from cosim.kinematics import reach_margin  # noqa: E402
 
 
 def sample_workspace(n, seed=0, margin=0.05):

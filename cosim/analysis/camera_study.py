@@ -264,25 +264,7 @@ def camera_study(quick: bool = False, edge: cm.EdgeModel | None = None, rod_radi
             run("resolution", f"{base.n_cameras} camera(s) at {res[0]}x{res[1]}", base.azimuths_deg,
                 base.height_m, base.radius_m, res)
 
-    # the recommendation: fewest cameras, then lowest resolution, reaching 0.01 deg at the goal, seeing all
-    def reaches(r):
-        key = _all_legs(r)
-        return r.visible_all[key] and r.goal_cone_deg[key] <= math.degrees(PAPER_PHI_RAD)
-    candidates = [r for r in results if r.sweep in ("single", "pair", "count", "resolution")]
-    ok = [r for r in candidates if reaches(r)]
-    if ok:
-        n_min = min(r.n_cameras for r in ok)
-        w_min = min(r.resolution_px[0] for r in ok if r.n_cameras == n_min)
-        pool = [r for r in ok if r.n_cameras == n_min and r.resolution_px[0] == w_min]
-        best = min(pool, key=_score)
-        reason = (f"the fewest cameras ({n_min}) and the lowest resolution ({best.resolution_px[0]}x"
-                  f"{best.resolution_px[1]} px) of the sweep that see all four legs at every study pose and reach "
-                  f"the paper's 0.01 deg equivalent cone for every leg at the Simulation 2 goal; among those, the "
-                  f"smallest worst direction error ({_score(best):.4f} deg)")
-    else:
-        best = min(candidates, key=_score)
-        reason = ("no rig of the sweep reaches the paper's 0.01 deg: the one with the smallest worst direction error "
-                  "that sees all four legs everywhere")
+    best, reason = recommend(results)
     # the first order is linear in the noise: the recommended rig at each noise level
     for sigma in NOISES_PX:
         run("noise", f"recommended at {sigma:g} px", best.azimuths_deg, best.height_m, best.radius_m,
@@ -294,6 +276,33 @@ def camera_study(quick: bool = False, edge: cm.EdgeModel | None = None, rod_radi
         mc = monte_carlo_check(rig, SIM2_GOAL, edge, r_rod, r_arm, monte_carlo_draws, seed, geometry)
     return CameraStudy(results=results, recommended=best, reason=reason, poses=poses, edge=edge,
                        rod_radius_m=r_rod, monte_carlo=mc)
+
+
+def recommend(results) -> tuple[RigResult, str]:
+    """The recommended rig among the single, pair, count and resolution sweeps, and why (module docstring).
+
+    Among the rigs that see all four legs at every study pose and whose equivalent cone at the goal is at most
+    the paper's 0.01 deg for every leg: the fewest cameras, then the lowest resolution, then the smallest worst
+    direction error. If none reaches 0.01 deg: the smallest worst direction error among those that see everything.
+    """
+    def reaches(r):
+        key = _all_legs(r)
+        return r.visible_all[key] and r.goal_cone_deg[key] <= math.degrees(PAPER_PHI_RAD)
+    candidates = [r for r in results if r.sweep in ("single", "pair", "count", "resolution")]
+    ok = [r for r in candidates if reaches(r)]
+    if ok:
+        n_min = min(r.n_cameras for r in ok)
+        w_min = min(r.resolution_px[0] for r in ok if r.n_cameras == n_min)
+        best = min((r for r in ok if r.n_cameras == n_min and r.resolution_px[0] == w_min), key=_score)
+        return best, (f"the fewest cameras ({n_min}) and the lowest resolution ({best.resolution_px[0]}x"
+                      f"{best.resolution_px[1]} px) of the sweep that see all four legs at every study pose and "
+                      f"reach the paper's 0.01 deg equivalent cone for every leg at the Simulation 2 goal; among "
+                      f"those, the smallest worst direction error ({_score(best):.4f} deg)")
+    seen = [r for r in candidates if math.isfinite(_score(r))]
+    if not seen:
+        raise InputError("no rig of the study sees all four legs at every study pose")
+    return min(seen, key=_score), ("no rig of the sweep reaches the paper's 0.01 deg: the one with the smallest "
+                                   "worst direction error that sees all four legs everywhere")
 
 
 def monte_carlo_check(rig, P, edge, rod_radius_m, arm_radius_m, draws, seed, geometry=DEFAULT_GEOMETRY) -> dict:

@@ -310,6 +310,10 @@ def _map_panel(ax, amap, k, norm, geometry):
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85", over="#ffff99")
     img = ax.pcolormesh(X, Y, np.ma.masked_invalid(amap.max_error_m[k] * 1e3), norm=norm, cmap=cmap,
                         shading="nearest", rasterized=True)
+    if amap.visible is not None:                 # reachable but not seen by the camera: pink
+        unseen = np.where(amap.reachable & ~amap.visible[k], 1.0, np.nan)
+        ax.pcolormesh(X, Y, np.ma.masked_invalid(unseen), cmap=matplotlib.colors.ListedColormap(["#f4a6a6"]),
+                      shading="nearest", rasterized=True)
     for leg in range(1, 5):           # where each leg's motor is, to orient the reader
         A = geometry.A[leg - 1] * 1e3
         observed = leg in amap.leg_sets[k]
@@ -346,6 +350,13 @@ def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY
         norm, extend = map_norm(amap.max_error_m)
         scale = "log scale"
     title = f"Maximal position error of eq. 21 at z = {amap.z * 1e3:.0f} mm, cone {math.degrees(amap.phi_rad):g} deg"
+    grey = "grey: unreachable"
+    if amap.camera is not None:
+        cams = amap.camera["cameras"]
+        w, h = cams[0]["intrinsics"]["resolution_px"]
+        title = (f"Maximal position error of eq. 21 at z = {amap.z * 1e3:.0f} mm with {len(cams)} camera(s), "
+                 f"{w}x{h} px, {amap.camera['sigma_px']:g} px noise, {amap.camera['k_sigma']:g}-sigma")
+        grey += "; pink: an observed leg unseen"
     label = f"max. position error (mm, {scale})"
     if n == 1:
         fig = _figure(5.4)
@@ -354,7 +365,7 @@ def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_title(f"{title}\nobserved legs {format_legs(amap.leg_sets[0])}; squares: motors A_i (filled: observed); "
-                     "grey: unreachable", fontsize=8)
+                     f"{grey}", fontsize=8)
         bar = fig.colorbar(img, ax=ax, extend=extend, label=label)
     else:
         rows, cols = (1, n) if n <= 3 else (math.ceil(n / 4), 4)
@@ -374,7 +385,7 @@ def accuracy_map_figure(amap, stem, pdf: bool = False, geometry=DEFAULT_GEOMETRY
             axes[bottom].set_xlabel("x (mm)", fontsize=7 if small else 8)
             axes[bottom].xaxis.set_tick_params(labelbottom=True)
         bar = fig.colorbar(img, ax=list(axes[:n]), extend=extend, shrink=0.9, label=label)
-        fig.suptitle(f"{title}\nsquares: motors A_i (filled: observed legs); grey: unreachable", fontsize=9)
+        fig.suptitle(f"{title}\nsquares: motors A_i (filled: observed legs); {grey}", fontsize=9)
     if linear_max_m is None:
         _plain_log_ticks(bar)
     return _save(fig, stem, pdf)

@@ -2,7 +2,12 @@
 
 The map is a square grid centred on the z axis at height z. Points the
 Quattro does not reach, or reaches only on its boundary (a Type 1
-configuration, where M^T does not exist), are NaN. Arrays are indexed ``[iy, ix]``: rows follow y, columns x
+configuration, where M^T does not exist), are NaN. With a camera
+(:class:`cosim.kinematics.camera_accuracy.CameraSetup`) the direction errors
+are the camera's k-sigma ellipsoids for its pixel noise instead of the cone
+(the paper's open point, section IV-B, last paragraph), and points where the
+camera does not see every observed leg are NaN too (``visible`` tells them
+apart from the unreachable ones). Arrays are indexed ``[iy, ix]``: rows follow y, columns x
 (as ``numpy.meshgrid(x, y)`` and as an image is drawn).
 """
 from __future__ import annotations
@@ -14,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import InputError
-from cosim.kinematics import ALL_LEG_SETS, DEFAULT_GEOMETRY, max_position_error, parse_legs, reach_margin
+from cosim.kinematics import (ALL_LEG_SETS, DEFAULT_GEOMETRY, format_legs, max_position_error, parse_legs,
+                              reach_margin)
 
 
 @dataclass(frozen=True)
@@ -32,7 +38,13 @@ class AccuracyMap:
     leg_sets : tuple of tuple of int
         The observed leg sets, one map each.
     max_error_m : ndarray, shape (n_sets, n, n)
-        Worst position error (m), ``[set, iy, ix]``; NaN where unreachable.
+        Worst position error (m), ``[set, iy, ix]``; NaN where unreachable (or unseen).
+    camera : dict or None
+        With a camera: its description (CameraSetup.as_dict); phi_rad is then unused.
+    visible : ndarray (n_sets, n, n) bool, or None
+        With a camera: every observed leg of the set is seen at the point.
+    reach : ndarray (n, n) bool, or None
+        Reachable points (None: where max_error_m[0] is finite).
     """
 
     x: np.ndarray
@@ -41,11 +53,14 @@ class AccuracyMap:
     phi_rad: float
     leg_sets: tuple[tuple[int, ...], ...]
     max_error_m: np.ndarray
+    camera: dict | None = None
+    visible: np.ndarray | None = None
+    reach: np.ndarray | None = None
 
     @property
     def reachable(self) -> np.ndarray:
         """(n, n) bool: the Quattro reaches the grid point."""
-        return np.isfinite(self.max_error_m[0])
+        return self.reach if self.reach is not None else np.isfinite(self.max_error_m[0])
 
     def for_legs(self, legs) -> np.ndarray:
         """The (n, n) map of one leg set."""
@@ -58,12 +73,21 @@ class AccuracyMap:
             return [[None if not math.isfinite(v) else v for v in row] for row in a.tolist()]
         out = {"x": self.x.tolist(), "y": self.y.tolist(), "z": self.z, "phi_rad": self.phi_rad,
                "layout": "max_error_m[iy][ix]: rows indexed by y, columns by x; null where unreachable"}
+        if self.camera is not None:
+            out["phi_rad"] = None
+            out["camera"] = self.camera
+            out["layout"] += " or where the camera does not see every observed leg (visible[iy][ix] false)"
         if len(self.leg_sets) == 1:
             out["legs"] = list(self.leg_sets[0])
             out["max_error_m"] = grid(self.max_error_m[0])
+            if self.visible is not None:
+                out["visible"] = self.visible[0].tolist()
         else:
             out["maps"] = [{"legs": list(legs), "max_error_m": grid(m)}
                            for legs, m in zip(self.leg_sets, self.max_error_m)]
+            if self.visible is not None:
+                for entry, v in zip(out["maps"], self.visible):
+                    entry["visible"] = v.tolist()
         return out
 
     def save_npz(self, path) -> Path:
@@ -71,8 +95,9 @@ class AccuracyMap:
         legs = np.zeros((len(self.leg_sets), 4), dtype=int)
         for k, s in enumerate(self.leg_sets):
             legs[k, :len(s)] = s
+        extra = {} if self.visible is None else {"visible": self.visible, "reachable": self.reachable}
         np.savez_compressed(path, x=self.x, y=self.y, z=self.z, phi_rad=self.phi_rad, legs=legs,
-                            max_error_m=self.max_error_m)
+                            max_error_m=self.max_error_m, **extra)
         return Path(path)
 
     def save_csv(self, path) -> Path:
@@ -83,8 +108,10 @@ class AccuracyMap:
         lines = [header]
         for row in np.stack(cols, axis=-1):
             lines.append(",".join("" if not math.isfinite(v) else f"{v:.9g}" for v in row))
-        Path(path).write_text(f"# eq. 21 worst position error at z = {self.z} m, phi = {self.phi_rad} rad\n"
-                              + "\n".join(lines) + "\n")
+        what = (f"camera, pixel noise {self.camera['sigma_px']} px, {self.camera['k_sigma']}-sigma ellipsoids"
+                if self.camera is not None else f"phi = {self.phi_rad} rad")
+        Path(path).write_text(f"# eq. 21 worst position error at z = {self.z} m, {what}; empty where unreachable"
+                              + (" or unseen" if self.camera is not None else "") + "\n" + "\n".join(lines) + "\n")
         return Path(path)
 
 
@@ -114,7 +141,7 @@ def reach_extent(z: float, geometry=DEFAULT_GEOMETRY, resolution: float = 0.005)
 
 
 def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: int = 201,
-                 extent: float | None = None, geometry=DEFAULT_GEOMETRY) -> AccuracyMap:
+                 extent: float | None = None, geometry=DEFAULT_GEOMETRY, camera=None) -> AccuracyMap:
     """Worst platform error of eq. 21 over the plane at height z, for one or more leg sets.
 
     Parameters
@@ -129,6 +156,10 @@ def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: 
         Points along each axis (>= 2).
     extent : float, optional
         Half-width of the square (m); default :func:`reach_extent`.
+    camera : CameraSetup, optional
+        Eq. 21 with this camera's direction errors instead of the cone (phi_rad
+        unused). InputError when the camera sees every observed leg of a set at
+        no reachable point.
 
     Returns
     -------
@@ -152,7 +183,28 @@ def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: 
     P = np.stack([X, Y, np.full_like(X, z)], axis=-1)
     ok = _inside(P, geometry)
     out = np.full((len(sets),) + X.shape, np.nan)
+    if camera is None:
+        if ok.any():
+            for k, legs in enumerate(sets):
+                out[k][ok] = max_position_error(P[ok], legs, phi_rad, geometry)
+        return AccuracyMap(x=x, y=x.copy(), z=float(z), phi_rad=float(phi_rad), leg_sets=tuple(sets),
+                           max_error_m=out)
+    from cosim.kinematics.camera_accuracy import position_error
+    visible = np.zeros((len(sets),) + X.shape, dtype=bool)
     if ok.any():
+        cov, seen, _ = camera.covariance(P[ok], geometry)          # once for all sets
         for k, legs in enumerate(sets):
-            out[k][ok] = max_position_error(P[ok], legs, phi_rad, geometry)
-    return AccuracyMap(x=x, y=x.copy(), z=float(z), phi_rad=float(phi_rad), leg_sets=tuple(sets), max_error_m=out)
+            both = np.all(seen[:, np.asarray(legs) - 1], axis=-1)
+            mask = np.zeros(X.shape, dtype=bool)
+            mask[ok] = both
+            visible[k] = mask
+            if both.any():
+                worst, _ = position_error(P[mask], legs, cov[both], camera.k_sigma, geometry)
+                out[k][mask] = worst
+    unseen = [format_legs(legs) for k, legs in enumerate(sets) if not visible[k].any()]
+    if unseen:
+        raise InputError(f"the camera rig sees every leg of {', '.join(unseen)} at no reachable point of the plane "
+                         f"z = {z} m; place the cameras so that the observed legs are in view (cosim camera-study "
+                         "recommends a rig)")
+    return AccuracyMap(x=x, y=x.copy(), z=float(z), phi_rad=float(phi_rad), leg_sets=tuple(sets), max_error_m=out,
+                       camera=camera.as_dict(), visible=visible, reach=ok)

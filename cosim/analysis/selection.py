@@ -27,6 +27,16 @@ For a displacement from ``start`` to ``goal`` and each set of observed legs:
    for three or four legs a pair's sign change is only information);
 3. the kept sets ranked by the eq. 21 accuracy at the goal (smallest worst
    error first);
+
+   with a camera (:class:`cosim.kinematics.camera_accuracy.CameraSetup`, the
+   paper's open point of section IV-B: the image-to-direction mapping has
+   singularities of its own), also: every observed leg must be seen along
+   the displacement, the ideal loop's positions (the paper's first
+   condition, "the legs must be observable during the whole robot
+   displacement"), else the set is discarded with where and why it is lost;
+   the conditioning along it is reported (the camera's worst eq. 21 error and
+   the largest direction standard deviation along the loop); and the kept
+   sets are ranked by eq. 21 *with the camera* at the goal;
 4. optionally a check in co-simulation of the best set, then the next, until
    one converges (:mod:`cosim.analysis.confirm` provides the check; any
    callable ``legs -> SimulationCheck`` will do).
@@ -52,6 +62,8 @@ PATH_SAMPLES = 2001
 SETTLE_M = 1e-7
 #: the ideal loop "ends at" a hidden-robot solution when it settles within this distance of it (m)
 REACH_M = 1e-5
+#: most positions of the ideal loop at which the camera is evaluated (evenly spaced, both ends kept)
+CAMERA_PATH_SAMPLES = 201
 
 
 @dataclass(frozen=True)
@@ -222,6 +234,60 @@ def ideal_closed_loop(start, goal, legs, *, trajectory: str = "step", trajectory
 
 
 @dataclass(frozen=True)
+class CameraCheck:
+    """The camera along the ideal loop of one leg set and at the goal.
+
+    ``seen_along_loop``: every observed leg seen at every evaluated loop
+    position; ``first_unseen``: None or {"t_s", "position", "leg", "why"};
+    ``worst_error_m``, ``worst_dir_std_rad``: the largest camera eq. 21 error
+    and direction standard deviation along the loop (where seen);
+    ``goal_error_m``, ``goal_std_m``: eq. 21 with the camera and the platform's
+    largest standard deviation at the goal (NaN if unseen there).
+    """
+
+    seen_along_loop: bool
+    first_unseen: dict | None
+    worst_error_m: float
+    worst_dir_std_rad: float
+    goal_error_m: float
+    goal_std_m: float
+
+    def as_json(self) -> dict:
+        first = None if self.first_unseen is None else {
+            **self.first_unseen, "position": np.asarray(self.first_unseen["position"]).tolist()}
+        return {"seen_along_loop": self.seen_along_loop, "first_unseen": first, "worst_error_m": self.worst_error_m,
+                "worst_dir_std_rad": self.worst_dir_std_rad, "goal_error_m": self.goal_error_m,
+                "goal_std_m": self.goal_std_m}
+
+
+def camera_check(loop: IdealLoop, goal, legs, camera, geometry=DEFAULT_GEOMETRY,
+                 samples: int = CAMERA_PATH_SAMPLES) -> CameraCheck:
+    """Visibility and conditioning of the camera along an ideal loop and at the goal."""
+    from cosim.kinematics.camera_accuracy import why_unseen
+    legs = parse_legs(legs)
+    n = len(loop.P)
+    idx = np.unique(np.linspace(0, n - 1, min(n, samples)).round().astype(int))
+    P = loop.P[idx]
+    ok = reachable(P, geometry)
+    acc = camera.accuracy(P[ok], legs, geometry, strict=False)
+    seen = np.zeros(len(P), dtype=bool)
+    seen[ok] = acc.visible
+    first = None
+    if not seen.all():
+        k = int(np.argmin(seen))
+        _, vis, status = camera.covariance(P[k], geometry, strict=False)
+        leg = next((leg for leg in legs if not vis[leg - 1]), legs[0])
+        first = {"t_s": float(loop.t[idx[k]]), "position": P[k], "leg": leg,
+                 "why": why_unseen(status, leg, camera.rig) if ok[k] else "out of reach"}
+    worst = float(np.nanmax(acc.max_error_m)) if np.any(acc.visible) else math.nan
+    dstd = float(np.nanmax(acc.direction_std_rad)) if np.any(acc.visible) else math.nan
+    at_goal = camera.accuracy(np.asarray(goal, dtype=float), legs, geometry, strict=False)
+    return CameraCheck(seen_along_loop=bool(seen.all()), first_unseen=first, worst_error_m=worst,
+                       worst_dir_std_rad=dstd, goal_error_m=float(at_goal.max_error_m),
+                       goal_std_m=float(at_goal.std_m))
+
+
+@dataclass(frozen=True)
 class SimulationCheck:
     """Result of co-simulating one leg set (step 4)."""
 
@@ -260,6 +326,12 @@ class LegSetAssessment:
     notes: list = field(default_factory=list)
     rank: int | None = None
     simulation: SimulationCheck | None = None
+    camera: CameraCheck | None = None
+
+    @property
+    def ranking_error_m(self) -> float:
+        """What the ranking sorts by: eq. 21 at the goal, with the camera when there is one."""
+        return self.accuracy_m if self.camera is None else self.camera.goal_error_m
 
     @property
     def reaches_goal(self) -> bool:
@@ -277,6 +349,7 @@ class LegSetAssessment:
                                "end_mode_index": self.loop_mode_index,
                                "distance_to_goal_m": float(np.linalg.norm(loop.end - goal))},
                 "accuracy_m": self.accuracy_m,
+                "camera": None if self.camera is None else self.camera.as_json(),
                 "simulation": None if self.simulation is None else self.simulation.as_json()}
 
 
@@ -295,6 +368,7 @@ class Selection:
     ranking: list[tuple[int, ...]]
     chosen: tuple[int, ...] | None
     simulated: bool
+    camera: dict | None = None
 
     def assessment(self, legs) -> LegSetAssessment:
         legs = parse_legs(legs)
@@ -306,13 +380,13 @@ class Selection:
                 "trajectory_time": self.trajectory_time if self.trajectory == "line" else None,
                 "lambda": self.lam, "ranking": [list(s) for s in self.ranking],
                 "chosen": None if self.chosen is None else list(self.chosen), "feasible": bool(self.ranking),
-                "simulated": self.simulated,
+                "simulated": self.simulated, "camera": self.camera,
                 "sets": [a.as_json(self.start, self.goal) for a in self.sets]}
 
 
 def assess_leg_set(start, goal, legs, *, phi_rad: float, trajectory: str = "step", trajectory_time: float = 2.0,
                    lam: float = 5.0, sigma_threshold: float | None = None, dt: float | None = None,
-                   n_path: int = PATH_SAMPLES, geometry=DEFAULT_GEOMETRY) -> LegSetAssessment:
+                   n_path: int = PATH_SAMPLES, geometry=DEFAULT_GEOMETRY, camera=None) -> LegSetAssessment:
     """Steps 1-3 of the procedure for one leg set (see the module docstring)."""
     legs = parse_legs(legs)
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
@@ -359,16 +433,27 @@ def assess_leg_set(start, goal, legs, *, phi_rad: float, trajectory: str = "step
             reason += "; " + pair_changes
     else:
         kept, reason = False, f"the ideal closed loop settles at {point_mm(loop.end)}, on no hidden-robot solution"
+    cam = None
+    if camera is not None:
+        cam = camera_check(loop, goal, legs, camera, geometry)
+        if cam.seen_along_loop:
+            notes.append(f"camera: every observed leg seen along the ideal loop; worst eq. 21 with the camera along it "
+                         f"{1e3 * cam.worst_error_m:.4g} mm, largest direction std "
+                         f"{math.degrees(cam.worst_dir_std_rad):.3g} deg")
+        elif kept:
+            f = cam.first_unseen
+            kept, reason = False, (f"the camera loses leg {f['leg']} at t = {f['t_s']:.3f} s, "
+                                   f"P = {point_mm(f['position'])} ({f['why']})")
     return LegSetAssessment(legs=legs, start_modes=start_modes, goal_modes=goal_modes, goal_mode_index=goal_index,
                             path=path, loop=loop, loop_mode_index=loop_index, accuracy_m=accuracy, kept=kept,
-                            reason=reason, notes=notes)
+                            reason=reason, notes=notes, camera=cam)
 
 
 def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory: str = "step",
                 trajectory_time: float = 2.0, lam: float = 5.0, sigma_threshold: float | None = None,
                 dt: float | None = None, leg_sets=ALL_LEG_SETS,
                 simulate: Callable[[tuple[int, ...]], SimulationCheck] | None = None,
-                geometry=DEFAULT_GEOMETRY) -> Selection:
+                geometry=DEFAULT_GEOMETRY, camera=None) -> Selection:
     """The leg-selection procedure of section IV-B for a displacement start -> goal.
 
     Parameters
@@ -390,6 +475,9 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
     simulate : callable, optional
         Step 4: ``simulate(legs) -> SimulationCheck``, tried on the kept sets
         best first until one converges.
+    camera : CameraSetup, optional
+        Rank with the camera (module docstring). InputError when it sees none
+        of the four legs at the start or at the goal.
 
     Returns
     -------
@@ -402,11 +490,17 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
         inverse_kinematics(P, geometry)             # UnreachablePoseError names the leg
     if not (math.isfinite(phi_rad) and 0 < phi_rad < math.pi / 2):
         raise InputError(f"phi must be in (0, 90) degrees, got {math.degrees(phi_rad)!r}")
+    if camera is not None:
+        for name, P in (("start", start), ("goal", goal)):
+            _, visible, _ = camera.covariance(P, geometry)
+            if not visible.any():
+                raise InputError(f"the camera rig sees none of the four legs at the {name} {point_mm(P)}; place the "
+                                 "cameras so that the legs are in view (cosim camera-study recommends a rig)")
     sets = [assess_leg_set(start, goal, legs, phi_rad=phi_rad, trajectory=trajectory,
                            trajectory_time=trajectory_time, lam=lam, sigma_threshold=sigma_threshold, dt=dt,
-                           geometry=geometry) for legs in dict.fromkeys(parse_legs(s) for s in leg_sets)]
+                           geometry=geometry, camera=camera) for legs in dict.fromkeys(parse_legs(s) for s in leg_sets)]
     # ties (symmetric sets, equal to rounding) keep the order of ALL_LEG_SETS
-    kept = sorted((a for a in sets if a.kept), key=lambda a: round(a.accuracy_m, 12))
+    kept = sorted((a for a in sets if a.kept), key=lambda a: round(a.ranking_error_m, 12))
     for rank, a in enumerate(kept, start=1):
         a.rank = rank
     chosen = kept[0].legs if kept else None
@@ -421,13 +515,17 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
                            f"{1e3 * a.simulation.final_error_m:.3f} mm")
     return Selection(start=start, goal=goal, phi_rad=float(phi_rad), trajectory=trajectory,
                      trajectory_time=float(trajectory_time), lam=float(lam), sets=sets,
-                     ranking=[a.legs for a in kept], chosen=chosen, simulated=simulate is not None)
+                     ranking=[a.legs for a in kept], chosen=chosen, simulated=simulate is not None,
+                     camera=None if camera is None else camera.as_dict())
 
 
 def selection_summary(sel: Selection) -> str:
     """A plain-text account of the procedure (mm, degrees) for people."""
     head = ["legs", "modes@start", "modes@goal", "indicator on path", "min sigma (1/m)", "ideal loop ends at (mm)",
             "accuracy (mm)", "verdict"]
+    cam = sel.camera is not None
+    if cam:
+        head[-1:-1] = ["camera: seen", "cam. eq.21 goal (mm)", "worst on loop (mm)"]
     rows = []
     for a in sel.sets:
         if a.path.sign_changes:
@@ -440,18 +538,30 @@ def selection_summary(sel: Selection) -> str:
         verdict = f"rank {a.rank}" if a.kept else "discarded"
         if a.simulation is not None:
             verdict += ", sim " + ("converged" if a.simulation.converged else "failed")
-        rows.append([format_legs(a.legs), str(len(a.start_modes)), str(len(a.goal_modes)), ind,
-                     f"{a.path.min_sigma:.4g}", end, f"{1e3 * a.accuracy_m:.4f}", verdict])
+        row = [format_legs(a.legs), str(len(a.start_modes)), str(len(a.goal_modes)), ind,
+               f"{a.path.min_sigma:.4g}", end, f"{1e3 * a.accuracy_m:.4f}", verdict]
+        if cam:
+            c = a.camera
+            row[-1:-1] = ["yes" if c.seen_along_loop else "NO", f"{1e3 * c.goal_error_m:.4f}",
+                          f"{1e3 * c.worst_error_m:.4f}"]
+        rows.append(row)
     widths = [max(len(r[c]) for r in rows + [head]) for c in range(len(head))]
+    text_cols = (0, 3, 5, 7, len(head) - 1) if cam else (0, 3, 5, 7)
 
     def fmt(row):          # text columns left-aligned, numbers right-aligned
-        return "  ".join(x.ljust(w) if c in (0, 3, 5, 7) else x.rjust(w)
+        return "  ".join(x.ljust(w) if c in text_cols else x.rjust(w)
                          for c, (x, w) in enumerate(zip(row, widths))).rstrip()
     traj = sel.trajectory + (f" over {sel.trajectory_time:g} s" if sel.trajectory == "line" else "")
     lines = [f"Leg selection (paper, section IV-B) from {point_mm(sel.start)} to {point_mm(sel.goal)}: "
              f"{traj} reference, lambda {sel.lam:g} 1/s, accuracy for direction errors within "
-             f"{math.degrees(sel.phi_rad):g} deg", "",
-             fmt(head), "  ".join("-" * w for w in widths)] + [fmt(r) for r in rows] + [""]
+             f"{math.degrees(sel.phi_rad):g} deg", ""]
+    if cam:
+        c = sel.camera
+        w, h = c["cameras"][0]["intrinsics"]["resolution_px"]
+        lines[-1:] = [f"camera: {len(c['cameras'])} camera(s), {w}x{h} px, {c['sigma_px']:g} px edge noise, "
+                      f"{c['k_sigma']:g}-sigma direction ellipsoids; sets ranked by eq. 21 with the camera at the goal",
+                      ""]
+    lines += [fmt(head), "  ".join("-" * w for w in widths)] + [fmt(r) for r in rows] + [""]
     others = []
     for a in sel.sets:
         for where, P, modes in (("start", sel.start, a.start_modes), ("goal", sel.goal, a.goal_modes)):
@@ -462,9 +572,9 @@ def selection_summary(sel: Selection) -> str:
     if others:
         lines += ["other solutions of the hidden robot (besides the start and the goal themselves):"] + others + [""]
     if sel.ranking:
-        lines.append("ranking by accuracy at the goal (eq. 21), best first:")
+        lines.append("ranking by accuracy at the goal (eq. 21" + (" with the camera" if cam else "") + "), best first:")
         for a in sorted((a for a in sel.sets if a.kept), key=lambda a: a.rank):
-            lines.append(f"  {a.rank:2d}. {format_legs(a.legs):11s} {1e3 * a.accuracy_m:.4f} mm")
+            lines.append(f"  {a.rank:2d}. {format_legs(a.legs):11s} {1e3 * a.ranking_error_m:.4f} mm")
     else:
         lines.append("no leg set reaches the goal: the displacement is not feasible without a special trajectory")
     discarded = [a for a in sel.sets if not a.kept]

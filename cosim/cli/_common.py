@@ -66,3 +66,43 @@ def mm(x: float) -> str:
     """Metres as millimetres for people, without a "-0.000"."""
     v = 1e3 * float(x)
     return f"{0.0 if abs(v) < 5e-4 else v:.3f}"
+
+
+def add_camera(parser: argparse.ArgumentParser) -> None:
+    """The camera options of the verbs that take eq. 21 with a camera."""
+    g = parser.add_argument_group("camera (eq. 21 with the direction errors of a camera instead of the cone)")
+    g.add_argument("--camera", action="store_true",
+                   help="use the recommended camera rig (two cameras; cosim camera-study, docs/camera.md)")
+    g.add_argument("--camera-at", nargs=6, type=finite_float, action="append", metavar=("X", "Y", "Z", "TX", "TY", "TZ"),
+                   help="a camera at (X, Y, Z) m looking at (TX, TY, TZ) m, base z up the image; repeat for more "
+                        "cameras (replaces the recommended rig)")
+    g.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"),
+                   help="image size in px (default: the recommended 2048 1536)")
+    g.add_argument("--fov-deg", type=positive_float, help="horizontal field of view (deg; default 60)")
+    g.add_argument("--pixel-noise-px", type=positive_float, default=0.5,
+                   help="edge-point noise, standard deviation per coordinate (px; default 0.5)")
+    g.add_argument("--k-sigma", type=positive_float, default=1.0,
+                   help="the direction errors range over their k-sigma ellipsoids (default 1)")
+
+
+def camera_from_args(args):
+    """A CameraSetup from the camera options, or None when none was given."""
+    if not (args.camera or args.camera_at or args.resolution or args.fov_deg):
+        return None
+    import math
+
+    from cosim.kinematics import camera as cm
+    from cosim.kinematics.camera_accuracy import CameraSetup
+    from cosim.plant.params import PlantParams
+    res = tuple(args.resolution) if args.resolution else cm.DEFAULT_RIG_RESOLUTION_PX
+    fov = math.radians(args.fov_deg if args.fov_deg else cm.DEFAULT_RIG_FOV_DEG)
+    if not fov < math.pi:
+        raise InputError(f"--fov-deg must be below 180, got {args.fov_deg!r}")
+    intr = cm.Intrinsics.from_fov(fov, res)               # InputError for a resolution that is not positive
+    if args.camera_at:
+        rig = tuple(cm.Camera.look_at(a[:3], a[3:], intr, name=f"cam{k + 1}") for k, a in enumerate(args.camera_at))
+    else:
+        rig = cm.default_rig(res, fov)
+    plant = PlantParams()
+    return CameraSetup(rig=rig, edge=cm.EdgeModel(sigma_px=args.pixel_noise_px), rod_radius_m=plant.rod_radius_m,
+                       arm_radius_m=plant.arm_radius_m, k_sigma=args.k_sigma)

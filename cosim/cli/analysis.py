@@ -1,11 +1,12 @@
-"""Verbs on logs and leg sets: analyze, accuracy-map, select-legs (cosim.analysis does the work)."""
+"""Verbs on logs, leg sets and cameras: analyze, accuracy-map, select-legs, camera-study (cosim.analysis does the work)."""
 from __future__ import annotations
 
 import argparse
 import math
 from pathlib import Path
 
-from cosim.cli._common import add_json, finite_float, legs_type, mm, positive_float, print_json, table
+from cosim.cli._common import (add_camera, add_json, camera_from_args, finite_float, legs_type, mm, positive_float,
+                               print_json, table)
 from cosim.errors import InputError, LogError
 
 
@@ -32,17 +33,20 @@ def register(subparsers) -> None:
         description="Worst platform position error of eq. 21 over the plane z = Z, for direction errors inside a "
                     "cone of half-angle phi, as a PNG heat map in mm (log colour scale, unreachable points grey) "
                     "with the data as NPZ and CSV. JSON: max_error_m[iy][ix], rows indexed by y, columns by x, "
-                    "null where unreachable.")
+                    "null where unreachable. With a camera (--camera or --camera-at) the direction errors are the "
+                    "camera's k-sigma ellipsoids for its pixel noise, and points where it does not see every "
+                    "observed leg are null too (pink in the figure); the grid then defaults to 61 points.")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--legs", type=legs_type, help="observed legs, e.g. 1,2")
     which.add_argument("--all", action="store_true", help="all 11 leg sets side by side (shared colour scale)")
     p.add_argument("--z", type=finite_float, default=-0.85, help="height of the plane (m; default -0.85, the paper's)")
     p.add_argument("--phi-deg", type=positive_float, default=0.01, help="cone half-angle (deg; default 0.01)")
-    p.add_argument("--grid", type=_grid_type, default=201, help="points along each axis (default 201)")
+    p.add_argument("--grid", type=_grid_type, help="points along each axis (default 201; 61 with a camera)")
     p.add_argument("--extent", type=positive_float,
                    help="half-width of the square about the z axis (m; default: the reachable part of the plane)")
     p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory (default: .)")
     p.add_argument("--pdf", action="store_true", help="also write the figure as PDF")
+    add_camera(p)
     add_json(p)
     p.set_defaults(handler=_accuracy_map)
 
@@ -52,7 +56,9 @@ def register(subparsers) -> None:
                     "and sigma_min along the straight path, the ideal kinematic closed loop (decisive: does it "
                     "reach the goal or another solution?), then the kept sets ranked by the eq. 21 accuracy at "
                     "the goal; with --simulate, the best set is co-simulated (then the next, until one "
-                    "converges). Exit status 0 when a set is retained, 1 when none is.")
+                    "converges). With a camera (--camera or --camera-at) a set must also keep every observed leg in "
+                    "view along the ideal loop, and the kept sets are ranked by eq. 21 with the camera at the goal. "
+                    "Exit status 0 when a set is retained, 1 when none is.")
     p.add_argument("--start", nargs=3, type=finite_float, required=True, metavar=("X", "Y", "Z"),
                    help="start position (m)")
     p.add_argument("--goal", nargs=3, type=finite_float, required=True, metavar=("X", "Y", "Z"),
@@ -71,8 +77,59 @@ def register(subparsers) -> None:
     p.add_argument("--duration", type=positive_float, default=4.0, help="simulated time with --simulate (s; default 4)")
     p.add_argument("--tolerance", type=positive_float, default=1e-4,
                    help="final error that counts as converged with --simulate (m; default 1e-4)")
+    add_camera(p)
     add_json(p)
     p.set_defaults(handler=_select_legs)
+    register_camera_study(subparsers)
+
+
+def register_camera_study(subparsers) -> None:
+    p = subparsers.add_parser(
+        "camera-study", help="leg-direction error against camera placement, resolution and pixel noise",
+        description="From the kinematics alone (no co-simulation): the first-order error of the leg directions "
+                    "measured by cameras, over the paths of the paper's Simulations 1 and 2 and the plane "
+                    "z = -0.85 m, for one camera over azimuth and height, pairs over azimuth, separation and height, "
+                    "the pair's radius, the number of cameras, resolution and pixel noise; for legs {1,2}, {1,3} and "
+                    "all four: visibility, worst and median direction error, the equivalent cone at the "
+                    "Simulation 2 goal beside the paper's 0.01 deg, and eq. 21 with the camera. Writes "
+                    "camera_study.csv, camera_study.md and camera_study.png, and prints the recommended rig "
+                    "(the project's default, docs/camera.md). Takes about two minutes (--quick: a few seconds).")
+    p.add_argument("-o", "--output", metavar="DIR", default="camera_study", help="output directory (default: camera_study)")
+    p.add_argument("--quick", action="store_true", help="coarse sweeps, no Monte Carlo check (for a first look)")
+    p.add_argument("--pixel-noise-px", type=positive_float, default=0.5,
+                   help="edge-point noise of the sweeps, per coordinate (px; default 0.5)")
+    p.add_argument("--monte-carlo", type=int, default=100, metavar="N",
+                   help="draws of the full pipeline checking the first order at the recommended rig (default 100)")
+    p.add_argument("--pdf", action="store_true", help="also write the figure as PDF")
+    add_json(p)
+    p.set_defaults(handler=_camera_study)
+
+
+def _camera_study(args) -> int:
+    from cosim.analysis.camera_study import camera_study, write_study
+    from cosim.kinematics.camera import EdgeModel
+    if args.monte_carlo < 0:
+        raise InputError(f"--monte-carlo must be a whole number >= 0, got {args.monte_carlo}")
+    study = camera_study(quick=args.quick, edge=EdgeModel(sigma_px=args.pixel_noise_px),
+                         monte_carlo_draws=0 if args.quick else args.monte_carlo)
+    files = write_study(study, args.output, pdf=args.pdf)
+    r = study.recommended
+    if args.json:
+        print_json({"recommended": r.row(), "reason": study.reason, "monte_carlo": study.monte_carlo,
+                    "rigs": [x.row() for x in study.results], "files": [str(f) for f in files]})
+        return 0
+    print(f"recommended: {r.n_cameras} camera(s) at azimuths {', '.join(f'{a:g}' for a in r.azimuths_deg)} deg, "
+          f"height {1e3 * r.height_m:.0f} mm, radius {1e3 * r.radius_m:.0f} mm, "
+          f"{r.resolution_px[0]}x{r.resolution_px[1]} px")
+    print(f"  because: {study.reason}")
+    rows = []
+    for legs in ("{1,2}", "{1,3}", "{1,2,3,4}"):
+        rows.append([legs, f"{r.worst_std_deg[legs]:.4g}", f"{r.goal_cone_deg[legs]:.4g}", "0.01",
+                     f"{r.goal_eq21_mm[legs]:.4g}", f"{r.goal_eq21_equivalent_mm[legs]:.4g}"])
+    print(table(rows, ["legs", "worst dir. std (deg)", "equiv. cone at goal (deg)", "paper (deg)",
+                       "eq.21 camera (mm)", "eq.21 equiv. cone (mm)"]))
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
 
 
 def _grid_type(text: str) -> int:
@@ -136,27 +193,35 @@ def _accuracy_map(args) -> int:
 
     from cosim.analysis import figures
     from cosim.analysis.maps import accuracy_map
-    amap = accuracy_map("all" if args.all else args.legs, args.z, math.radians(args.phi_deg), args.grid, args.extent)
+    camera = camera_from_args(args)
+    grid = args.grid or (61 if camera is not None else 201)
+    amap = accuracy_map("all" if args.all else args.legs, args.z, math.radians(args.phi_deg), grid, args.extent,
+                        camera=camera)
     out = Path(args.output)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output directory {out}: {exc.strerror}") from None
     tag = "all" if args.all else "legs" + "".join(map(str, args.legs))
-    stem = out / f"accuracy_map_{tag}_z{1e3 * args.z:.0f}mm"
+    stem = out / f"accuracy_map_{tag}_z{1e3 * args.z:.0f}mm{'_camera' if camera is not None else ''}"
     files = figures.accuracy_map_figure(amap, stem, pdf=args.pdf)
     files += [amap.save_npz(stem.with_suffix(".npz")), amap.save_csv(stem.with_suffix(".csv"))]
     if args.json:
         print_json(amap.as_json())
         return 0
     ok = amap.reachable
-    print(f"eq. 21 worst position error at z = {mm(args.z)} mm, cone {args.phi_deg:g} deg, {args.grid} x {args.grid} "
+    what = (f"camera ({len(camera.rig)} camera(s), {args.pixel_noise_px:g} px, {args.k_sigma:g}-sigma)"
+            if camera is not None else f"cone {args.phi_deg:g} deg")
+    print(f"eq. 21 worst position error at z = {mm(args.z)} mm, {what}, {grid} x {grid} "
           f"points over +-{mm(amap.x[-1])} mm ({100 * ok.mean():.0f}% reachable)")
     rows = []
-    for legs, m in zip(amap.leg_sets, amap.max_error_m):
-        v = m[ok]
-        rows.append(["{" + ",".join(map(str, legs)) + "}", mm(np.min(v)), mm(np.median(v)), mm(np.max(v))])
-    print(table(rows, ["legs", "min (mm)", "median (mm)", "max (mm)"]))
+    for k, (legs, m) in enumerate(zip(amap.leg_sets, amap.max_error_m)):
+        v = m[ok & np.isfinite(m)]
+        row = ["{" + ",".join(map(str, legs)) + "}", mm(np.min(v)), mm(np.median(v)), mm(np.max(v))]
+        if camera is not None:
+            row.append(f"{100 * amap.visible[k][ok].mean():.0f}%")
+        rows.append(row)
+    print(table(rows, ["legs", "min (mm)", "median (mm)", "max (mm)"] + (["seen"] if camera is not None else [])))
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 
@@ -173,7 +238,7 @@ def _select_legs(args) -> int:
                                       tolerance=args.tolerance)
     sel = select_legs(args.start, args.goal, phi_rad=math.radians(args.phi_deg), trajectory=args.trajectory,
                       trajectory_time=args.trajectory_time, lam=args.lam, leg_sets=args.sets or ALL_LEG_SETS,
-                      simulate=simulate)
+                      simulate=simulate, camera=camera_from_args(args))
     if args.json:
         print_json(sel.as_json())
     else:

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.cli._common import add_json, add_pose, legs_type, mm, positive_float, print_json, table
+from cosim.cli._common import (add_camera, add_json, add_pose, camera_from_args, legs_type, mm, positive_float,
+                               print_json, table)
 from cosim.kinematics import (format_legs, hidden_forward_kinematics, inverse_kinematics, leg_directions,
                               max_position_error, sigma_min)
 
@@ -26,11 +27,14 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("accuracy", help="maximal position error of eq. 21 at a pose",
                               description="Largest platform position error when each observed leg direction "
-                                          "may lie anywhere in a cone of half-angle phi about its value (eq. 21).")
+                                          "may lie anywhere in a cone of half-angle phi about its value (eq. 21); "
+                                          "with a camera, in its k-sigma error ellipsoid for its pixel noise (exit "
+                                          "status 2 when the camera does not see an observed leg there).")
     add_pose(p)
     p.add_argument("--legs", type=legs_type, required=True, help="observed legs, e.g. 1,3")
     p.add_argument("--phi-deg", type=positive_float, default=0.01,
                    help="cone half-angle in degrees (default 0.01, the paper's)")
+    add_camera(p)
     add_json(p)
     p.set_defaults(handler=_accuracy)
 
@@ -77,10 +81,33 @@ def _modes(args) -> int:
 
 def _accuracy(args) -> int:
     P = _pose(args)
+    camera = camera_from_args(args)
+    if camera is not None:
+        return _camera_accuracy(args, P, camera)
     err = float(max_position_error(P, args.legs, np.radians(args.phi_deg)))
     if args.json:
         print_json({"legs": list(args.legs), "phi_rad": np.radians(args.phi_deg), "max_error_m": err})
         return 0
     print(f"maximal position error at ({mm(P[0])}, {mm(P[1])}, {mm(P[2])}) mm, legs {format_legs(args.legs)}, "
           f"cone half-angle {args.phi_deg:g} deg: {mm(err)} mm")
+    return 0
+
+
+def _camera_accuracy(args, P, camera) -> int:
+    from cosim.kinematics.camera_accuracy import check_visibility, equivalent_cone_rad
+    check_visibility(P, args.legs, camera)              # InputError: which leg, which camera, why
+    acc = camera.accuracy(P, args.legs)
+    cov, _, _ = camera.covariance(P)
+    cone = equivalent_cone_rad(cov[np.asarray(args.legs) - 1])
+    if args.json:
+        print_json({"legs": list(args.legs), "camera": camera.as_dict(), "max_error_m": float(acc.max_error_m),
+                    "std_m": float(acc.std_m), "direction_std_rad": acc.direction_std_rad,
+                    "direction_rms_rad": acc.direction_rms_rad, "equivalent_cone_rad": cone})
+        return 0
+    print(f"eq. 21 with the camera at ({mm(P[0])}, {mm(P[1])}, {mm(P[2])}) mm, legs {format_legs(args.legs)}, "
+          f"{len(camera.rig)} camera(s), {args.pixel_noise_px:g} px, {args.k_sigma:g}-sigma: worst "
+          f"{mm(float(acc.max_error_m))} mm, platform std {mm(float(acc.std_m))} mm")
+    rows = [[str(leg), f"{np.degrees(s):.5f}", f"{np.degrees(r):.5f}", f"{np.degrees(c):.5f}"]
+            for leg, s, r, c in zip(args.legs, acc.direction_std_rad, acc.direction_rms_rad, cone)]
+    print(table(rows, ["leg", "dir. std max (deg)", "RMS angle (deg)", "equiv. cone (deg)"]))
     return 0

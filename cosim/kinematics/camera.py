@@ -141,7 +141,14 @@ class Intrinsics:
             raise InputError(f"camera field of view must be in (0, 180) degrees, got {math.degrees(fov_rad)!r}")
         if axis not in ("horizontal", "vertical"):
             raise InputError(f"field-of-view axis must be 'horizontal' or 'vertical', got {axis!r}")
-        w, h = resolution_px
+        try:
+            w, h = (int(v) for v in resolution_px)
+            whole = all(float(v) == int(v) for v in resolution_px)
+        except (TypeError, ValueError):
+            whole = False
+        if not whole or w < 2 or h < 2:
+            raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), "
+                             f"got {resolution_px!r}")
         span = w if axis == "horizontal" else h
         f_px = 0.5 * span / math.tan(0.5 * fov_rad)
         return cls(focal_length_m=f_px * pixel_size_m, pixel_size_m=pixel_size_m, resolution_px=(w, h))

@@ -198,3 +198,61 @@ def equivalent_cone_rad(cov) -> np.ndarray:
     """Half-angle (rad) of the cone whose uniform cap has the RMS angle of a direction error of
     covariance cov (..., 3, 3): sqrt(2 trace cov) (module docstring)."""
     return np.sqrt(2.0 * np.trace(np.asarray(cov, dtype=float), axis1=-2, axis2=-1))
+
+
+@dataclass(frozen=True, eq=False)
+class CameraSetup:
+    """Everything eq. (21) with a camera needs: the rig, the edge model (with its pixel noise), the rod and
+    arm radii (m) and the confidence level of the direction ellipsoids."""
+
+    rig: tuple
+    edge: EdgeModel
+    rod_radius_m: float
+    arm_radius_m: float | None = None
+    k_sigma: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rig", as_rig(self.rig))
+        if not (math.isfinite(self.rod_radius_m) and self.rod_radius_m > 0):
+            raise InputError(f"rod radius must be a positive length in m, got {self.rod_radius_m!r}")
+        if not (math.isfinite(self.k_sigma) and self.k_sigma > 0):
+            raise InputError(f"k_sigma must be a positive number, got {self.k_sigma!r}")
+
+    def covariance(self, P, geometry: Geometry = DEFAULT_GEOMETRY, strict: bool = True):
+        """:func:`camera_leg_covariance` for this setup."""
+        return camera_leg_covariance(P, self.rig, self.rod_radius_m, self.edge, self.arm_radius_m, geometry, strict)
+
+    def accuracy(self, P, legs, geometry: Geometry = DEFAULT_GEOMETRY, strict: bool = True) -> CameraAccuracy:
+        """:func:`max_position_error_camera` for this setup."""
+        return max_position_error_camera(P, legs, self.rig, self.rod_radius_m, self.edge, self.k_sigma,
+                                         self.arm_radius_m, geometry, strict)
+
+    def as_dict(self) -> dict:
+        return {"cameras": [c.as_dict() for c in self.rig], "sigma_px": self.edge.sigma_px,
+                "quantisation_px": self.edge.quantisation_px, "spacing_px": self.edge.spacing_px,
+                "rod_radius_m": self.rod_radius_m, "arm_radius_m": self.arm_radius_m, "k_sigma": self.k_sigma}
+
+
+def why_unseen(status, leg: int, rig) -> str:
+    """Why leg ``leg`` (1-based) is not seen, from the status (n_cam, 4, 2) of one pose, for people."""
+    from cosim.kinematics.camera import VISIBILITY
+    parts = []
+    for k, cam in enumerate(as_rig(rig)):
+        reasons = [VISIBILITY[int(s)] for s in status[k, leg - 1]]
+        parts.append(f"{cam.name}: " + (reasons[0] if reasons[0] == reasons[1]
+                                        else f"rod 1 {reasons[0]}, rod 2 {reasons[1]}"))
+    return "; ".join(parts)
+
+
+def check_visibility(P, legs, setup: CameraSetup, geometry: Geometry = DEFAULT_GEOMETRY) -> None:
+    """InputError naming the first observed leg the rig does not see at platform position P (3,), and why."""
+    legs = parse_legs(legs)
+    P = np.asarray(P, dtype=float)
+    _, visible, status = setup.covariance(P, geometry)
+    for leg in legs:
+        if not visible[leg - 1]:
+            raise InputError(
+                f"the camera rig does not see leg {leg} at ({1e3 * P[0]:.1f}, {1e3 * P[1]:.1f}, {1e3 * P[2]:.1f}) mm "
+                f"({why_unseen(status, leg, setup.rig)}); place the cameras so that each observed leg has a rod "
+                f"inside the image, in front of the camera, unhidden and at least "
+                f"{math.degrees(setup.edge.min_view_angle_rad):g} deg off its line of sight")

@@ -67,3 +67,47 @@ def test_bad_requests_are_input_errors(tmp_path, capsys):
     assert exit_.value.code == 2
     assert main(["accuracy-map", "--legs", "1,2", "--z", "-3", "-o", str(tmp_path)]) == 2
     assert "no platform position" in capsys.readouterr().err
+
+
+# -- with a camera ---------------------------------------------------------------------------------------
+def _setup(rig=None, sigma=0.5):
+    from cosim.kinematics import camera as cm
+    from cosim.kinematics.camera_accuracy import CameraSetup
+    from cosim.plant.params import PlantParams
+    plant = PlantParams()
+    return CameraSetup(rig=rig if rig is not None else cm.default_rig((640, 480)), edge=cm.EdgeModel(sigma_px=sigma),
+                       rod_radius_m=plant.rod_radius_m, arm_radius_m=plant.arm_radius_m)
+
+
+def test_camera_map_values_are_eq21_with_the_camera_and_unseen_points_are_masked():
+    from cosim.kinematics import camera as cm
+    # one camera with a narrow lens: part of the plane leaves its view
+    narrow = (cm.post_camera(0.0, -0.3, 1.5, (0.0, 0.0, -0.6), cm.Intrinsics.from_fov(np.radians(40), (640, 480))),)
+    setup = _setup(narrow)
+    amap = accuracy_map((1, 3), -0.85, grid=15, camera=setup)
+    reach = amap.reachable
+    seen = amap.visible[0]
+    assert seen.any() and (reach & ~seen).any()                      # some reachable points are unseen
+    assert np.array_equal(np.isfinite(amap.max_error_m[0]), reach & seen)
+    X, Y = np.meshgrid(amap.x, amap.y)
+    P = np.stack([X, Y, np.full_like(X, -0.85)], -1)
+    iy, ix = next((i, j) for i, j in zip(*np.nonzero(seen)) if abs(amap.x[j] - amap.y[i]) > 0.05)
+    direct = setup.accuracy(P[iy, ix], (1, 3))
+    assert amap.max_error_m[0, iy, ix] == pytest.approx(float(direct.max_error_m), rel=1e-9)
+    # a reachable unseen point really is unseen for leg 1 or 3
+    jy, jx = np.argwhere(reach & ~seen)[0]
+    _, vis, _ = setup.covariance(P[jy, jx])
+    assert not (vis[0] and vis[2])
+
+
+def test_camera_map_cli_json_and_a_camera_that_sees_nothing(tmp_path, capsys):
+    assert main(["accuracy-map", "--legs", "1,3", "--grid", "7", "--camera", "--resolution", "640", "480",
+                 "-o", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["phi_rad"] is None and len(out["camera"]["cameras"]) == 2 and out["camera"]["sigma_px"] == 0.5
+    assert np.array(out["visible"]).shape == (7, 7)
+    assert (tmp_path / "accuracy_map_legs13_z-850mm_camera.png").exists()
+    status = main(["accuracy-map", "--legs", "1,3", "--grid", "7", "--camera-at", "2", "0", "-0.6", "4", "0", "-0.6",
+                   "-o", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2 and "sees every leg of {1,3} at no reachable point" in err and err.count("\n") == 1

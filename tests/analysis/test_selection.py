@@ -80,3 +80,53 @@ def test_cli_json_and_exit_status(capsys):
     assert main(["select-legs", "--start", *map(str, START), "--goal", *map(str, GOAL), "--sets", "1,2"]) == 1
     assert "chosen: none" in capsys.readouterr().out
     assert main(["select-legs", "--start", "0", "0", "-0.1", "--goal", *map(str, GOAL)]) == 2
+
+
+# -- with a camera ---------------------------------------------------------------------------------------
+def _setup(rig):
+    from cosim.kinematics import camera as cm
+    from cosim.kinematics.camera_accuracy import CameraSetup
+    from cosim.plant.params import PlantParams
+    plant = PlantParams()
+    return CameraSetup(rig=rig, edge=cm.EdgeModel(sigma_px=0.5), rod_radius_m=plant.rod_radius_m,
+                       arm_radius_m=plant.arm_radius_m)
+
+
+def test_with_a_camera_sets_are_ranked_by_eq21_with_the_camera():
+    from cosim.kinematics import camera as cm
+    setup = _setup(cm.default_rig((640, 480)))
+    sel = select_legs(START, (0.0, -0.3, -0.85), leg_sets=[(1, 3), (1, 2, 3, 4), (1, 2, 3)], camera=setup)
+    kept = [a for a in sel.sets if a.kept]
+    assert len(kept) == 3 and all(a.camera.seen_along_loop for a in kept)
+    errors = [a.camera.goal_error_m for a in sorted(kept, key=lambda a: a.rank)]
+    assert errors == sorted(errors)
+    for a in kept:
+        assert a.camera.goal_error_m == pytest.approx(float(setup.accuracy(np.array([0.0, -0.3, -0.85]),
+                                                                           a.legs).max_error_m), rel=1e-9)
+        assert a.camera.worst_error_m >= a.camera.goal_error_m * (1 - 1e-9)   # the loop ends at the goal
+    text = selection_summary(sel)
+    assert "eq. 21 with the camera" in text and "cam. eq.21 goal (mm)" in text
+    assert sel.as_json()["camera"]["sigma_px"] == 0.5
+
+
+def test_a_set_whose_leg_leaves_the_view_on_the_way_is_discarded():
+    from cosim.kinematics import camera as cm
+    # a long lens aimed at leg 2's rods at the goal: at the start it misses leg 3
+    goal = np.array([0.0, -0.3, -0.85])
+    mid = cm.quattro_rods(goal)[1].mean(axis=(0, 1))
+    setup = _setup((cm.Camera.look_at(mid + np.array([1.2, -0.6, 0.2]), mid, cm.Intrinsics.from_fov(np.radians(25))),))
+    _, at_goal, _ = setup.covariance(goal)
+    assert at_goal[[0, 2]].all()                     # legs 1 and 3 are in view at the goal
+    a = select_legs(START, goal, leg_sets=[(1, 3)], camera=setup).sets[0]
+    assert a.reaches_goal                            # the loop itself is fine: the camera discards it
+    assert not a.kept and "the camera loses leg 3" in a.reason
+    f = a.camera.first_unseen
+    _, vis, _ = setup.covariance(f["position"])
+    assert not vis[f["leg"] - 1]
+
+
+def test_a_camera_that_sees_no_leg_at_the_start_is_bad_input(capsys):
+    status = main(["select-legs", "--start", "0.1", "0.04", "-0.93", "--goal", "0", "-0.3", "-0.85", "--sets", "1,3",
+                   "--camera-at", "2", "0", "-0.6", "4", "0", "-0.6"])
+    err = capsys.readouterr().err
+    assert status == 2 and "sees none of the four legs at the start" in err and err.count("\n") == 1

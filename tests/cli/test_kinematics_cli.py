@@ -54,3 +54,25 @@ def test_bad_input_is_one_line_and_status_2(args, message):
     assert r.returncode == 2
     assert message in r.stderr and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert r.stdout == ""
+
+
+def test_accuracy_with_the_camera_json():
+    r = cosim("accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--camera", "--resolution", "640", "480", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["max_error_m"] > out["std_m"] > 0 and len(out["direction_std_rad"]) == 2
+    assert all(c >= s for c, s in zip(out["equivalent_cone_rad"], out["direction_std_rad"]))
+
+
+def test_a_leg_seen_end_on_is_bad_input():
+    """A camera on the line of leg 1's axis, below its rods' lower ends, sees both rods end-on."""
+    from cosim.kinematics import camera as cm
+    P = np.array([0.0, -0.3, -0.85])
+    rods = cm.quattro_rods(P)
+    B, C = rods[0].mean(axis=0)                   # the leg's mid-line, between its two rods
+    u = (C - B) / np.linalg.norm(C - B)
+    X = C + 1.2 * u
+    r = cosim("accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--camera-at", *(f"{v:.6f}" for v in X),
+              *(f"{v:.6f}" for v in C))
+    assert r.returncode == 2
+    assert "does not see leg 1" in r.stderr and "seen end-on" in r.stderr and r.stderr.count("\n") == 1
