@@ -722,7 +722,8 @@ def occluded(c, X, occ: Occluders, rod_flat_index) -> np.ndarray:
         t = np.clip(t, 0.0, 1.0)
     dist2 = s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + pp
     hit = dist2 < occ.radii ** 2
-    own = occ.rod_index == np.asarray(rod_flat_index)[..., None, None]
+    index = np.asarray(rod_flat_index)[..., None, None]
+    own = (occ.rod_index == index) & (index >= 0)          # -1: not a rod, nothing to leave out
     return np.any(hit & ~own, axis=-1)
 
 

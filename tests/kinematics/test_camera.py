@@ -516,3 +516,10 @@ def test_the_occlusion_test_agrees_with_the_general_segment_distance():
         brute = np.min(np.linalg.norm(pts1[:, None] - pts2[None], axis=-1))
         assert cm._segment_distance(p1, q1, p2, q2) == pytest.approx(brute, abs=5e-3)
         assert cm._segment_distance(p1, q1, p2, q2) <= brute + 1e-12
+    # a point that is not on a rod (index -1) is hidden by arms too
+    arm = occ.rod_index.tolist().index(-1)
+    A, B = occ.segments[arm]
+    X = 0.5 * (A + B) + 2 * (0.5 * (A + B) - c)                     # straight behind the arm's middle
+    only_arm = cm.Occluders(segments=occ.segments[arm:arm + 1], radii=occ.radii[arm:arm + 1],
+                            rod_index=occ.rod_index[arm:arm + 1])
+    assert cm.occluded(c, X[None], only_arm, -1)[0] and not cm.occluded(c, 2 * c - X[None], only_arm, -1)[0]
