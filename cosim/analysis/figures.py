@@ -472,6 +472,9 @@ def camera_study_figure(study, stem, pdf: bool = False) -> list[Path]:
     ax.axhline(paper, color="k", lw=0.8, ls="--")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    widths = sorted({r.resolution_px[0] for r in res})
+    ax.set_xticks(widths, [str(w) for w in widths])
+    ax.minorticks_off()
     ax.set_xlabel("image width (px; 4:3, same field of view)")
     ax.set_ylabel("worst dir. std (deg)")
     ax.set_title("(e) resolution", fontsize=8)
@@ -479,19 +482,22 @@ def camera_study_figure(study, stem, pdf: bool = False) -> list[Path]:
     # (f) pixel noise at the recommended rig
     ax = axes[2, 1]
     noise = study.by_sweep("noise")
-    ax.plot([r.sigma_px for r in noise], [worst(r) for r in noise], marker="o", ms=3, label="first order")
+    ax.plot([r.sigma_px for r in noise], [worst(r) for r in noise], marker="o", ms=3,
+            label="worst std, study poses")
+    # RMS angle = equivalent cone / sqrt(2) (the largest over the legs, at the Simulation 2 goal)
+    ax.plot([r.sigma_px for r in noise], [r.goal_cone_deg[key] / math.sqrt(2) for r in noise], marker="s", ms=3,
+            ls="--", color=_LEG_COLOURS[1], label="RMS at the goal, first order")
     mc = study.monte_carlo
     if mc:
         ax.plot([study.edge.sigma_px], [max(mc["rms_angle_deg"])], marker="x", ls="none", color="k",
-                label="Monte Carlo, max RMS angle at the goal")
+                label=f"RMS at the goal, Monte Carlo ({mc['draws']})")
     ax.axhline(paper, color="k", lw=0.8, ls="--")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("edge noise (px)")
     ax.set_ylabel("worst dir. std (deg)")
     r = study.recommended
-    ax.set_title(f"(f) noise, recommended rig ({r.n_cameras} cam., {r.resolution_px[0]}x{r.resolution_px[1]})",
-                 fontsize=8)
+    ax.set_title(f"(f) noise, recommended ({r.resolution_px[0]}x{r.resolution_px[1]})", fontsize=8)
     ax.legend(fontsize=6)
     fig.suptitle("Camera study: worst leg-direction error over the study poses (first order)", fontsize=9)
     stem = Path(stem)
