@@ -98,6 +98,15 @@ def fitted_camera(position_m, poses, resolution_px=STUDY_RESOLUTION, target_m=TA
     return probe.replace(intrinsics=intr)
 
 
+def turned(camera: cm.Camera, pitch_rad: float = 0.0, pan_rad: float = 0.0) -> cm.Camera:
+    """The camera turned about its own x axis (pitch; positive looks up, the scene moves down the image), then
+    about its y axis (pan; positive looks right, the scene moves left)."""
+    cx, sx, cy, sy = math.cos(pitch_rad), math.sin(pitch_rad), math.cos(pan_rad), math.sin(pan_rad)
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
+    Ry = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+    return camera.replace(R_base_cam=camera.R_base_cam @ Rx @ Ry)
+
+
 def post_rig(azimuths_deg, height_m, radius_m, poses, resolution_px=STUDY_RESOLUTION, target_m=TARGET_M,
              geometry=DEFAULT_GEOMETRY) -> tuple[cm.Camera, ...]:
     """Cameras on posts at horizontal radius ``radius_m``, height ``height_m`` and the given azimuths (deg),
@@ -234,8 +243,10 @@ def camera_study(quick: bool = False, edge: cm.EdgeModel | None = None, rod_radi
     poses = study_poses(7 if quick else 11, 5 if quick else 7, geometry)
     results = []
 
-    def run(sweep, label, azimuths, height, radius, resolution=STUDY_RESOLUTION, e=edge):
+    def run(sweep, label, azimuths, height, radius, resolution=STUDY_RESOLUTION, e=edge, pitch=0.0, pan=0.0):
         rig = post_rig(azimuths, height, radius, poses, resolution, geometry=geometry)
+        if pitch or pan:
+            rig = tuple(turned(c, math.radians(pitch), math.radians(pan)) for c in rig)
         r = evaluate_rig(rig, poses, e, r_rod, r_arm, sweep=sweep, label=label, azimuths_deg=azimuths,
                          height_m=height, radius_m=radius, geometry=geometry)
         results.append(r)
@@ -259,6 +270,9 @@ def camera_study(quick: bool = False, edge: cm.EdgeModel | None = None, rod_radi
     for n in (1, 2, 3, 4):
         step = sep if n == 2 else 360.0 / n
         run("count", f"{n} camera(s)", tuple(a0[0] + k * step for k in range(n)), z0, rho)
+    for angle in ((-10, 10) if quick else (-10, -5, -2, 2, 5, 10)):
+        run("orientation", f"best pair pitched {angle:+g} deg", a0, z0, rho, pitch=angle)
+        run("orientation", f"best pair panned {angle:+g} deg", a0, z0, rho, pan=angle)
     for base in (best_single, best_pair):
         for res in RESOLUTIONS[:2] if quick else RESOLUTIONS:
             run("resolution", f"{base.n_cameras} camera(s) at {res[0]}x{res[1]}", base.azimuths_deg,
@@ -379,7 +393,8 @@ def summary_markdown(study: CameraStudy) -> str:
                 _fmt(res.goal_cone_deg[key]), _fmt(res.goal_eq21_mm[key]), _fmt(res.goal_std_mm[key]),
                 f"{paper:.4g}", _fmt(res.goal_eq21_equivalent_mm[key])]) + " |")
     shown = [min(study.by_sweep("single"), key=_score), min(study.by_sweep("pair"), key=_score)]
-    shown += study.by_sweep("count") + study.by_sweep("resolution") + study.by_sweep("noise")
+    shown += study.by_sweep("count") + study.by_sweep("orientation") + study.by_sweep("resolution")
+    shown += study.by_sweep("noise")
     seen = set()
     for res in shown:
         k = (res.label, res.resolution_px, res.sigma_px, res.sweep)

@@ -73,6 +73,7 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, N_LEGS, Geometry
+from cosim.kinematics.jacobians import skew
 from cosim.kinematics.quattro import inverse_kinematics, leg_points
 
 #: a common industrial sensor's pixel pitch; only f / pixel size enters the geometry
@@ -452,7 +453,6 @@ def direction_jacobians(n1, n2, u):
     u = sigma m / |m| with m = n1 x n2 and sigma = +-1 the orientation, so
     du = (I - u u^T) sigma dm / |m| and dm = -[n2]x dn1 + [n1]x dn2.
     """
-    from cosim.kinematics.jacobians import skew
     m = np.cross(n1, n2)
     norm = np.linalg.norm(m, axis=-1)
     sigma = np.sign(np.sum(m * u, axis=-1))

@@ -53,6 +53,18 @@ def test_evaluate_rig_scores_match_the_covariances(poses):
     assert one.worst_std_deg["{1,2,3,4}"] > 10 * r.worst_std_deg["{1,2,3,4}"]
 
 
+def test_turning_a_camera_moves_its_image_as_stated():
+    cam = cm.default_rig((640, 480))[0]
+    target = np.asarray(cm.DEFAULT_RIG_TARGET_M)
+    uv0, _ = cam.project(target)
+    up, _ = cs.turned(cam, pitch_rad=np.radians(5)).project(target)
+    right, _ = cs.turned(cam, pan_rad=np.radians(5)).project(target)
+    f = cam.intrinsics.f_px
+    assert up[1] - uv0[1] == pytest.approx(f * np.tan(np.radians(5)), rel=1e-9)     # looks up: the target sinks
+    assert right[0] - uv0[0] == pytest.approx(-f * np.tan(np.radians(5)), rel=1e-9)  # looks right: it moves left
+    assert np.allclose(cs.turned(cam, 0.2, -0.1).R_base_cam.T @ cs.turned(cam, 0.2, -0.1).R_base_cam, np.eye(3))
+
+
 def _fake(n, width, worst, cone, seen=True, sweep="pair"):
     key = "{1,2,3,4}"
     r = cs.RigResult(sweep=sweep, label=f"{n}@{width}:{worst}", azimuths_deg=tuple(range(n)), height_m=0.0,

@@ -1,5 +1,4 @@
 """MuJoCo's headless rendering of the rig agrees with the camera model (skipped without headless GL)."""
-import math
 
 import numpy as np
 import pytest
