@@ -93,7 +93,7 @@ def register_camera_study(subparsers) -> None:
                     "all four: visibility, worst and median direction error, the equivalent cone at the "
                     "Simulation 2 goal beside the paper's 0.01 deg, and eq. 21 with the camera. Writes "
                     "camera_study.csv, camera_study.md and camera_study.png, and prints the recommended rig "
-                    "(the project's default, docs/camera.md). Takes about two minutes (--quick: a few seconds).")
+                    "(the project's default, docs/camera.md). Takes about two minutes (--quick: about 15 s).")
     p.add_argument("-o", "--output", metavar="DIR", default="camera_study", help="output directory (default: camera_study)")
     p.add_argument("--quick", action="store_true", help="coarse sweeps, no Monte Carlo check (for a first look)")
     p.add_argument("--pixel-noise-px", type=positive_float, default=0.5,
