@@ -472,6 +472,19 @@ def scene(model: mujoco.MjModel) -> dict:
     return {"frames": list(MOVING_BODIES), "pose_outputs": "body_pose", "shapes": shapes}
 
 
+def assembled_poses(P, bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
+    """The world poses (13, 7) of :data:`MOVING_BODIES` (x, y, z in m, qw, qx, qy, qz) with the robot
+    assembled at platform position P (m), as the plant FMU's ``body_pose`` outputs report them.
+
+    For pictures of a pose without a simulation (the FMU assembles itself the same way).
+    """
+    model = build_spec(bodies, geometry, start=P, rod_model="two_rods").compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in MOVING_BODIES]
+    return np.hstack([data.xpos[ids], data.xquat[ids]])
+
+
 def scene_json(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_GEOMETRY) -> str:
     """The scene of both rod models: the two-rod model's bodies are the frames the FMU reports."""
     return json.dumps(scene(build_spec(bodies, geometry, rod_model="two_rods").compile()), indent=1)
