@@ -12,9 +12,10 @@ the first table::
     algorithm = "gauss-seidel"          # or "jacobi", how values cross (cosim.master.system)
     master_step = 0.001                 # s, optional: default the gcd of the steps
     connections = [
-        "plant.q[1] -> controller.q[1]",    # source.output -> target.input
+        "plant.q[1] -> controller.q[1]",    # source.output -> target.input (ports of one type)
         "plant.u -> camera.u_true",         # every element u[i,j] -> u_true[i,j]
         "camera -> controller",             # every input of controller named as an output of camera
+        "counter.n -> logger.level as Float64",   # a conversion, named by the input's type
     ]
 
     [limits]                            # optional: [low, high] a signal must stay in
@@ -23,7 +24,8 @@ the first table::
     [participants.controller]
     fmu = "controller.fmu"              # FMI 2.0 or 3.0 co-simulation; relative to this file, or
     step = 0.001                        # a project FMU by name: quattro_vs, quattro_mujoco,
-    parameters = { lambda = 5.0 }       # leg_directions (add _fmi3 for FMI 3.0); start values by name
+    parameters = { lambda = 5.0 }       # leg_directions (add _fmi3 for FMI 3.0); start values by name:
+                                        # numbers, true/false, strings, lists for arrays, hex for Binary
 
     [participants.setpoint]
     constant = { "u_d[1,1]" = 0.49, "u_d[1,2]" = 0.19 }   # outputs held for the whole run
@@ -177,7 +179,21 @@ def _elementwise(c, participants: dict) -> list | None:
                           f"same elements ({len(outs)} and {len(ins)})")
     from cosim.master import Connection
     order = [p.name[len(c.output):] for p in src.outputs if p.name.startswith(c.output + "[")]
-    return [Connection(c.source, c.output + idx, c.target, c.input + idx) for idx in order]
+    return [Connection(c.source, c.output + idx, c.target, c.input + idx, c.convert) for idx in order]
+
+
+def final_values(system, participant) -> list:
+    """A participant's outputs at the end of a run, each as its type's Python value (float, int,
+    bool; str for a String, a hex string for a Binary, so that the summary is JSON)."""
+    from cosim.master.types import slot_values
+    slot = system.slots[participant.name]
+    values = slot_values(system.output_view(participant.name).copy(), [q.type for q in participant.outputs])
+    if system.objects is not None:
+        for j, port in enumerate(participant.outputs):
+            if port.type in ("String", "Binary"):
+                value = system.objects[slot.out_offset + j]
+                values[j] = value.hex() if isinstance(value, bytes) else value
+    return values
 
 
 def _flat_limits(table: dict, prefix: str = "") -> dict:
@@ -237,6 +253,11 @@ def load(path, overrides=()):
         master_ns = _seconds_ns(data["master_step"], "master_step") if "master_step" in data else None
         system = System(list(built.values()), connections, master_step_ns=master_ns,
                         algorithm=data.get("algorithm", "gauss-seidel"))
+        dt = system.master_step_ns
+        if settings["duration_ns"] % dt:
+            n = settings["duration_ns"] // dt
+            raise ScenarioError(f"duration = {settings['duration_ns'] * 1e-9:.9g} s is not a whole number of master "
+                                f"steps of {dt * 1e-9:.9g} s; use {n * dt * 1e-9:.9g} or {(n + 1) * dt * 1e-9:.9g}")
     except BaseException:
         for p in built.values():
             p.terminate()
@@ -277,7 +298,7 @@ def run(path, *, overrides=(), record: bool = True, output=None, progress=None) 
             raise
     execution = Execution(system, observers, progress=progress, engine=settings["engine"])
     result = execution.run(settings["duration_ns"])
-    finals = {p.name: dict(zip([port.name for port in p.outputs], system.output_view(p.name).tolist()))
+    finals = {p.name: dict(zip([port.name for port in p.outputs], final_values(system, p)))
               for p in system.participants}
     return SystemSummary(system=settings["name"], participants=[p.name for p in system.participants],
                          stop_reason=result.stop_reason, faulted=result.faulted, log=str(log) if log else None,

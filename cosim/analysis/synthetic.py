@@ -55,7 +55,8 @@ CONTROLLER_PORTS: tuple[Port, ...] = (
     + ports("e", "", (4, 3), "error of leg i (eq. 15)")
     + ports("e_norm", "", 4, "norm of the error of leg i")
     + ports("tau_p", "m/s", 3, "Cartesian command (eq. 17)")
-    + (Port("sigma_min", "1/m", "smallest singular value of the stacked N^T"), Port("status", "", "0 ok"))
+    + (Port("sigma_min", "1/m", "smallest singular value of the stacked N^T"),
+       Port("status", "", "0 ok", "Int32"))          # all zero: the same bits as an int64 0 in its slot
 )
 #: the measurement FMU's outputs (cosim.models.directions)
 MEASUREMENT_PORTS: tuple[Port, ...] = (ports("u", "", (4, 3), "measured unit leg direction")

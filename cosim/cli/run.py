@@ -59,7 +59,8 @@ def _run_system(args, overrides) -> int:
         _print_outcome(summary)
         print("final outputs (SI units; all of them with --json):")
         for name, values in summary.final_outputs.items():
-            shown = ", ".join(f"{k} = {v:.6g}" for k, v in list(values.items())[:6])
+            shown = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v!r}"
+                              for k, v in list(values.items())[:6])
             more = f", ... ({len(values)} in all)" if len(values) > 6 else ""
             print(f"  {name}: {shown}{more}")
     return _status(summary)

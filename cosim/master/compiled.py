@@ -1,8 +1,8 @@
 """The compiled engine: the same exchange as the Python loop, run in C between Python's turns.
 
 Execution runs a system on this engine when every participant has a compiled
-form (``participant.compiled()`` returns a :class:`CompiledForm`: FMUs with
-Float64 inputs and Float64 or Int32 outputs, tables), no manipulator alters
+form (``participant.compiled()`` returns a :class:`CompiledForm`: FMUs whose
+ports are of numeric and Boolean types, tables), no manipulator alters
 signals, and every observer can either take the exchanged values in blocks
 (``sample_block``) or needs the live system only every so often
 (``sample_every_ns``). Otherwise, and when the kernel cannot be built, the
@@ -104,12 +104,17 @@ class CompiledLoop:
             parts[i].kind = form.kind
             parts[i].state = ctypes.addressof(form.state)
             parts[i].inp = S.dptr(slot.in_buffer)
-        pairs, ops, sections = [], [], []
+        pairs, convs, ops, sections = [], [], [], []
+        self._conversions = []          # the connection of each triple, for messages
 
         def gather_set(slot):
             dst = np.flatnonzero(slot.in_mask)
             ops.append((S.OP_GATHER, index[slot.participant.name], len(pairs), len(dst)))
             pairs.extend(zip(dst.tolist(), slot.in_index.tolist()))
+            if len(slot.in_convert):
+                ops.append((S.OP_CONVERT, index[slot.participant.name], len(convs), len(slot.in_convert)))
+                convs.extend(slot.in_convert.tolist())
+                self._conversions.extend(slot.convert_connections)
             ops.append((S.OP_SET, index[slot.participant.name], 0, 0))
 
         for plain, feeds in system.schedule:
@@ -129,12 +134,13 @@ class CompiledLoop:
             sections += [start, pass3, steps, len(ops)]
         self._ops = (S.Op * max(1, len(ops)))(*[S.Op(*op) for op in ops])
         self._pairs = np.array(pairs if pairs else [(0, 0)], dtype=np.int64).reshape(-1)
+        self._convs = np.array(convs if convs else [(0, 0, 0)], dtype=np.int64).reshape(-1)
         self._sections = np.array(sections, dtype=np.int64)
         self._parts = parts
         self.engine = S.Engine(parts=parts, n_parts=len(slots), ops=self._ops, sections=S.i64ptr(self._sections),
                                hyperperiod=system.hyperperiod, master_step_ns=system.master_step_ns,
                                outputs=S.dptr(system.outputs), n_outputs=len(system.outputs),
-                               pairs=S.i64ptr(self._pairs))
+                               pairs=S.i64ptr(self._pairs), convs=S.i64ptr(self._convs))
         self._ref = ctypes.byref(self.engine)
         self.rows = np.empty((MAX_SEGMENT, len(system.outputs)))
         for form in forms:
@@ -161,10 +167,24 @@ class CompiledLoop:
         self.engine.err_code = S.E_OK
         return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
 
+    def termination(self) -> tuple[list[str], str]:
+        """Who asked to end the simulation (after :meth:`run` set ``engine.terminated``), and how."""
+        p = self.system.participants[self.engine.term_part]
+        return [p.name], getattr(p, "stop_detail", "")
+
     def failure(self) -> Exception:
         e = self.engine
-        form = self.forms[e.err_part]
         t_ns = int(e.err_k) * self.system.master_step_ns
+        if e.err_code == S.E_CONVERT:
+            from cosim.master.types import ConversionError, convert
+            dst, src, code = self._convs[3 * e.err_conv:3 * e.err_conv + 3].tolist()
+            try:      # the Python rules say what was wrong with the value
+                convert(self.system.outputs[src:src + 1], code)
+                why = "the value did not convert"
+            except ConversionError as exc:
+                why = str(exc)
+            return ConversionError(f"connection {self._conversions[e.err_conv]}: {why} at t = {t_ns * 1e-9:.6f} s")
+        form = self.forms[e.err_part]
         if form.error is not None:
             return form.error(int(e.err_code), t_ns)
         name = self.system.participants[e.err_part].name

@@ -19,6 +19,10 @@ engine (``_loop_compiled``, cosim.master.compiled), chosen per run. Around it:
 * A participant that fails (any RunError: FMU error status, plant instability)
   ends the run: observers get the error as an event and are stopped, every
   participant is terminated, and the result says why.
+* A participant that asks to end the simulation (:class:`StopRequest`, an
+  FMU's terminate request) ends it normally: the other participants finish
+  the same step, the exchange at its end is the run's last and is observed,
+  and the stop reason is "terminated by NAME at t = ... s" (not a fault).
 """
 from __future__ import annotations
 
@@ -30,7 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.errors import InputError, RunError
+from cosim.master import types as T
 from cosim.master.compiled import MAX_SEGMENT
+from cosim.master.participant import StopRequest
 from cosim.master.system import System
 
 #: engine choices: "auto" runs the compiled engine when the system allows it, else Python
@@ -102,7 +108,7 @@ class RunResult:
     t_end_ns: int
     steps: int
     completed: bool           # ran for the whole duration
-    stop_reason: str          # "completed", "interrupted", "diverged: ...", "fault: ..."
+    stop_reason: str          # "completed", "terminated by ...", "interrupted", "diverged: ...", "fault: ..."
     faulted: bool             # stopped on a fault or divergence (exit status 1)
     wall_s: float
     engine: str = "python"    # which loop ran: "python" or "compiled" (cosim.master.compiled)
@@ -159,17 +165,22 @@ class Execution:
 
     # -- the loop -----------------------------------------------------------------------
     def run(self, duration_ns: int, *, handle_sigint: bool = True) -> RunResult:
-        """Run from t = 0 for ``duration_ns`` (rounded down to whole master steps)."""
+        """Run from t = 0 for ``duration_ns``, a whole number of master steps (else InputError)."""
         if duration_ns <= 0:
             raise InputError(f"duration must be positive, got {duration_ns} ns")
         sysm = self.system
         dt = sysm.master_step_ns
+        if int(duration_ns) % dt:
+            below, above = (int(duration_ns) // dt) * dt, (int(duration_ns) // dt + 1) * dt
+            raise InputError(f"duration {duration_ns * 1e-9:.9g} s is not a whole number of master steps of "
+                             f"{dt * 1e-9:.9g} s; use {below * 1e-9:.9g} s or {above * 1e-9:.9g} s")
         n_steps = int(duration_ns) // dt
         observers = self.observers
         previous_handler = self._install_sigint() if handle_sigint else None
         wall0 = time.perf_counter()
         self._k, self._t = 0, 0
         self._interrupted_at = None
+        self._terminated_by = None
         reason, faulted = "completed", False
         loop = None
         try:
@@ -191,7 +202,11 @@ class Execution:
             except RunError as exc:
                 reason, faulted = f"fault: {exc}", True
                 self._event(self._t, "error", str(exc))
-            if self._interrupted_at is not None and not faulted:
+            if self._terminated_by is not None and not faulted:
+                names, detail = self._terminated_by
+                reason = f"terminated by {', '.join(names)} at t = {self._t * 1e-9:.9g} s"
+                self._event(self._t, "info", f"{reason} ({detail})")
+            elif self._interrupted_at is not None and not faulted:
                 reason = "interrupted"
                 self._event(self._t, "warning", "interrupted by the user (SIGINT); stopped at a step boundary")
         except BaseException as exc:
@@ -207,6 +222,11 @@ class Execution:
         if loop is not None:
             loop.finish()
         t = self._t
+        for p in sysm.participants:
+            early = getattr(p, "early_returns", 0)
+            if early:
+                self._event(t, "info", f"{p.name} returned early from {early} step(s); the master completed each "
+                                       "one from where it stopped")
         wall_stepped = time.perf_counter()
         self._finish(t, reason)
         if self.progress is not None:
@@ -235,11 +255,18 @@ class Execution:
             for obs, stride in sampled:
                 if k % stride == 0:
                     obs.sample(t, k % H)
+            request = None
             for do_step, step_ns in plan[3]:
-                do_step(t, step_ns)
+                try:
+                    do_step(t, step_ns)
+                except StopRequest as asked:       # the others finish the step; the first to ask is named
+                    request = request or asked
             k += 1
             t += dt
             self._k, self._t = k, t
+            if request is not None:
+                self._terminated_by = ([request.participant], request.detail)
+                break
             if progress is not None and k % every == 0:
                 progress(t)
         # the final exchange, so the state at the end is observed too (by every observer)
@@ -311,6 +338,13 @@ class Execution:
                 end = min(end, (k // s + 1) * s)
             done = loop.run(k, end - k)
             seen = set()
+            if loop.engine.terminated:
+                deliver(k + 1, loop.rows[:done - 1])
+                k += done
+                self._k, self._t = k, k * dt
+                self._terminated_by = loop.termination()
+                instant(k, outputs.copy(), seen)
+                break
             if done < end - k:
                 # the rows written are complete exchanges; the failure was in the steps at
                 # k + done or in the exchange after them (err_k says which). An observer that
@@ -351,7 +385,8 @@ class Execution:
             for p in self.system.participants:
                 form = p.compiled()
                 if form is None:
-                    why = f"participant {p.name} has no compiled form in this configuration"
+                    why = (getattr(p, "compiled_refusal", None)
+                           or f"participant {p.name} has no compiled form in this configuration")
                     break
                 forms.append(form)
         if why is not None:
@@ -371,10 +406,15 @@ class Execution:
             for name in m.targets:
                 by_target.setdefault(name, []).append(m)
         plans = []
+        def getter(s):
+            if s.participant.object_out is not None and sysm.objects is not None:
+                return _object_getter(s.participant, sysm.objects, s.out_offset)
+            return s.participant.get_outputs
+
         for plain, feeds in sysm.schedule:
-            plain_get = [(s.participant.get_outputs, _writable_view(sysm, s)) for s in plain]
+            plain_get = [(getter(s), _writable_view(sysm, s)) for s in plain]
             feed_plan = [(self._gatherer(s, by_target.get(s.participant.name, ())), s.participant.set_inputs,
-                          s.participant.get_outputs, _writable_view(sysm, s)) for s in feeds]
+                          getter(s), _writable_view(sysm, s)) for s in feeds]
             # a participant without inputs has nothing to take
             plain_set = [(self._gatherer(s, by_target.get(s.participant.name, ())), s.participant.set_inputs)
                          for s in plain if len(s.participant.inputs)]
@@ -384,9 +424,26 @@ class Execution:
 
     def _gatherer(self, slot, manipulators):
         """A function t -> the slot's input buffer filled from the output buffer."""
+        gather = self._copier(slot)
+        if len(slot.in_convert):
+            gather = _converter(gather, slot, self.system.outputs)
+        if slot.in_objects:
+            gather = _object_gatherer(gather, slot, self.system.objects)
+        name = slot.participant.name
+        if not manipulators:
+            return gather
+
+        def manipulated(t, gather=gather, manipulators=tuple(manipulators), name=name):
+            buf = gather(t)
+            for m in manipulators:
+                m.apply(t, name, buf)
+            return buf
+        return manipulated
+
+    def _copier(self, slot):
+        """A function t -> the slot's input buffer, its inputs connected by copies filled in."""
         outputs = self.system.outputs
         buf, index, mask = slot.in_buffer, slot.in_index, slot.in_mask
-        name = slot.participant.name
         # the ndarray method: np.take(a, ...) adds a dispatch layer that costs more than the copy
         if mask.all():
             def gather(t, take=outputs.take, index=index, buf=buf):
@@ -399,15 +456,7 @@ class Execution:
                 take(index, out=scratch)
                 buf[mask] = scratch
                 return buf
-        if not manipulators:
-            return gather
-
-        def manipulated(t, gather=gather, manipulators=tuple(manipulators), name=name):
-            buf = gather(t)
-            for m in manipulators:
-                m.apply(t, name, buf)
-            return buf
-        return manipulated
+        return gather
 
     def _install_sigint(self):
         if threading.current_thread() is not threading.main_thread():
@@ -438,6 +487,46 @@ class Execution:
                 errors.append(exc)
         if errors:
             raise errors[0]
+
+
+def _converter(gather, slot, outputs):
+    """``gather`` followed by the slot's converted connections (cosim.master.types.convert)."""
+    items = [(int(dst), int(src), int(code), str(c))
+             for (dst, src, code), c in zip(slot.in_convert.tolist(), slot.convert_connections)]
+    buf = slot.in_buffer
+
+    def converted(t):
+        gather(t)
+        for dst, src, code, where in items:
+            try:
+                buf[dst:dst + 1] = T.convert(outputs[src:src + 1], code)
+            except T.ConversionError as exc:
+                raise T.ConversionError(f"connection {where}: {exc} at t = {t * 1e-9:.6f} s") from None
+        return buf
+    return converted
+
+
+def _object_gatherer(gather, slot, objects):
+    """``gather`` followed by the slot's String and Binary connections, into ``object_in``."""
+    pairs = list(slot.in_objects)
+    target = slot.participant.object_in
+
+    def with_objects(t):
+        buf = gather(t)
+        for dst, src in pairs:
+            target[dst] = objects[src]
+        return buf
+    return with_objects
+
+
+def _object_getter(participant, objects, offset: int):
+    """get_outputs followed by the copy of the participant's String and Binary outputs into ``objects``."""
+    get, source, n = participant.get_outputs, participant.object_out, len(participant.outputs)
+
+    def get_with_objects(view):
+        get(view)
+        objects[offset:offset + n] = source
+    return get_with_objects
 
 
 def _exchange(plan, t: int, take_inputs: bool) -> None:

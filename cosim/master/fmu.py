@@ -10,10 +10,23 @@ prebuilt and bound to numpy buffers, and checks the status itself: a sample
 costs four C calls and no allocation (benchmarks/bench_fmu.py: about half the
 time of FMPy's wrapper per call).
 
-Ports: the FMU's inputs and outputs of type Real/Float64, then Integer/Int32,
-then Boolean, each in modelDescription order; integers and booleans travel as
-float64 (rounded / nonzero on the way in). Parameters are set by name before
-initialisation; an unknown name lists the valid ones.
+Ports: every input and output variable of the FMU, of any FMI type, grouped
+by type in the order of cosim.master.types.TYPES and, within a type, in
+modelDescription order; an FMI 3 array variable is one port per element
+("x[1,2]", row-major), its dimensions fixed by its Dimension elements or by the
+structural parameters they name (their start values, or the values given as
+parameters). Each group is read or written with its own FMI call
+(fmi3GetInt8, fmi2GetInteger, ...) into a buffer of the FMI type, and its
+values cross into the master's 8-byte slots as cosim.master.types says.
+Parameters are set by name, with their type's call, before initialisation
+(structural parameters first); an unknown name or a value the type cannot
+hold is an InputError that says what would be valid.
+
+Stops the FMU asks for: FMI 3's terminateSimulation, and FMI 2's fmi2Discard
+with fmi2Terminated true, raise :class:`StopRequest` (a normal end of the run).
+FMI 3 FMUs are instantiated with early return allowed and event mode not used:
+a step that returns early is completed by further doStep calls from where the
+FMU stopped, so the master's grid holds (``early_returns`` counts them).
 
 Errors: a status above warning from any call becomes :class:`FMUError` (a
 run error) naming the participant, the call, the simulated time and the FMU's
@@ -32,12 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import BadFMUError, FMUError, FMUSetupError, InputError
-from cosim.master.participant import Participant, Port
+from cosim.errors import BadFMUError, FMUError, FMUSetupError, InputError, WiringError
+from cosim.master import types as T
+from cosim.master.participant import Participant, Port, StopRequest
 
-_REAL = {"Real", "Float64", "Float32"}
-_INT = {"Integer", "Int32", "Int64", "Int16", "Int8", "UInt32", "UInt64", "UInt16", "UInt8", "Enumeration"}
-_BOOL = {"Boolean"}
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 
@@ -64,6 +75,10 @@ def read_description(path):
     if md.fmiVersion not in ("2.0", "3.0"):
         raise BadFMUError(f"{path}: FMI {md.fmiVersion} is not supported; use an FMI 2.0 or 3.0 FMU")
     if md.coSimulation is None:
+        if md.scheduledExecution is not None:
+            raise BadFMUError(f"{path} implements FMI 3 Scheduled Execution only, which needs a scheduler that "
+                              "activates its model partitions by clocks; this master runs Co-Simulation FMUs: "
+                              "export it with the Co-Simulation interface")
         raise BadFMUError(f"{path} has no co-simulation interface (model exchange only); "
                           "export it as a co-simulation FMU")
     # the binary where the standard puts it for this machine (fmpy.supported_platforms names
@@ -79,6 +94,41 @@ def read_description(path):
     return md
 
 
+#: per FMI version: the name of each type's get/set call (fmi3GetInt8, fmi2GetInteger, ...)
+_CALLS = {"2.0": {"Float64": "Real", "Int32": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
+                  "String": "String"},
+          "3.0": {**{t: t for t in T.TYPES}, "Enumeration": "Int64"}}
+#: per FMI version: the numpy type of each numeric type's values in the FMI calls
+_DTYPES = {"2.0": {"Float64": np.float64, "Int32": np.int32, "Enumeration": np.int32, "Boolean": np.int32},
+           "3.0": {"Float64": np.float64, "Float32": np.float32, "Int8": np.int8, "UInt8": np.uint8,
+                   "Int16": np.int16, "UInt16": np.uint16, "Int32": np.int32, "UInt32": np.uint32,
+                   "Int64": np.int64, "UInt64": np.uint64, "Boolean": np.bool_, "Enumeration": np.int64}}
+#: the kernel's element codes of those buffers (cosim/native/kernel.c EL_*)
+_ELEMENTS = {np.float64: 0, np.float32: 1, np.int8: 2, np.uint8: 3, np.int16: 4, np.uint16: 5, np.int32: 6,
+             np.uint32: 7, np.int64: 8, np.uint64: 9, np.bool_: 10}
+_EL_BOOL32 = 11          # an FMI 2 Boolean: an int, any nonzero is true
+
+
+class _Group:
+    """The variables of one causality and one type, read or written with one FMI call.
+
+    ``slot`` and ``n``: where its values sit among the participant's inputs or outputs,
+    ``buffer``: the values as the FMI call takes them (n,), ``kind``: the slot kind
+    (cosim.master.types.slot_kind).
+    """
+
+    __slots__ = ("causality", "type", "variables", "counts", "slot", "n", "kind", "buffer", "vr", "call", "fn",
+                 "args", "keep", "sizes", "bool32")
+
+    def __init__(self, causality, type_, variables, counts, slot):
+        self.causality, self.type, self.variables, self.counts = causality, type_, variables, counts
+        self.slot, self.n = slot, sum(counts)
+        self.kind = T.slot_kind(type_)
+        self.vr = (ctypes.c_uint32 * len(variables))(*[v.valueReference for v in variables])
+        self.buffer = self.keep = self.sizes = self.fn = self.args = self.call = None
+        self.bool32 = False      # an FMI 2 Boolean: an int whose nonzero values are all true
+
+
 class FMUParticipant(Participant):
     """An FMI 2.0/3.0 CS FMU stepped by the master.
 
@@ -91,7 +141,9 @@ class FMUParticipant(Participant):
     step_ns : int
         Communication step (ns).
     parameters : mapping name -> value, optional
-        Start values set before initialisation (parameters or inputs).
+        Start values set before initialisation (parameters, structural parameters or
+        inputs): a number, bool or str as the type takes it, bytes or a hex string for a
+        Binary, a (nested) list for an array.
     """
 
     def __init__(self, path, name: str | None = None, *, step_ns: int, parameters=None):
@@ -106,19 +158,37 @@ class FMUParticipant(Participant):
         self.sha256 = fmu_sha256(self.path)
         self.token = md.guid if md.fmiVersion == "2.0" else md.instantiationToken
         self.messages: collections.deque[str] = collections.deque(maxlen=20)
+        self.early_returns = 0
 
-        variables = md.modelVariables
-        self._by_name = {v.name: v for v in variables}
-        groups = {}
-        for causality in ("input", "output"):
-            for kind, types in (("real", _REAL), ("int", _INT), ("bool", _BOOL)):
-                groups[causality, kind] = [v for v in variables if v.causality == causality and v.type in types]
-        self._groups = groups
-        self.inputs = tuple(_port(v, md) for k in ("real", "int", "bool") for v in groups["input", k])
-        self.outputs = tuple(_port(v, md) for k in ("real", "int", "bool") for v in groups["output", k])
-        self.feedthrough = _has_feedthrough(md)
+        self._by_name = {v.name: v for v in md.modelVariables}
+        self._by_vr = {v.valueReference: v for v in md.modelVariables}
         self.parameters = dict(parameters or {})
         self._check_parameters()
+        self._groups = {"input": [], "output": []}
+        ports = {"input": [], "output": []}
+        for causality in ("input", "output"):
+            for type_ in T.TYPES:
+                chosen = [v for v in md.modelVariables if v.causality == causality and _type_of(v) == type_]
+                if not chosen:
+                    continue
+                group_ports, counts = [], []
+                for v in chosen:
+                    shape = self._shape(v)
+                    counts.append(int(np.prod(shape)) if shape else 1)
+                    group_ports += _ports(v, type_, shape)
+                self._groups[causality].append(_Group(causality, type_, chosen, counts, len(ports[causality])))
+                ports[causality] += group_ports
+        self.inputs, self.outputs = tuple(ports["input"]), tuple(ports["output"])
+        for group in (self.inputs, self.outputs):
+            names = [p.name for p in group]
+            if len(set(names)) != len(names):
+                repeated = sorted({n for n in names if names.count(n) > 1})
+                raise BadFMUError(f"{self.path}: variables give ports of one name twice: {repeated}")
+        self.object_ports = any(p.type in T.OBJECTS for p in self.inputs + self.outputs)
+        if self.object_ports:
+            self.object_in = [None] * len(self.inputs)
+            self.object_out = [None] * len(self.outputs)
+        self.feedthrough = _has_feedthrough(md)
 
         self._unzipdir = fmpy.extract(str(self.path))
         # unique in the process: FMI 2 log messages are routed back by it
@@ -138,27 +208,95 @@ class FMUParticipant(Participant):
 
     # -- setup --------------------------------------------------------------------------
     def _check_parameters(self) -> None:
-        settable = {v.name for v in self.model_description.modelVariables
-                    if v.causality in ("parameter", "input") and v.variability != "constant"}
-        unknown = sorted(set(self.parameters) - settable)
+        settable = {v.name: v for v in self.model_description.modelVariables
+                    if v.causality in ("parameter", "structuralParameter", "input")
+                    and v.variability != "constant" and _type_of(v) is not None}
+        unknown = sorted(set(self.parameters) - set(settable))
         if unknown:
             raise InputError(f"{self.name}: unknown parameter(s) {unknown}; valid: {sorted(settable)}")
+        # structural parameters first: the shapes of the others may depend on them
+        self._structural = {k for k in self.parameters if settable[k].causality == "structuralParameter"}
+        values = {}
+        for name in sorted(self.parameters, key=lambda k: k not in self._structural):
+            v = settable[name]
+            values[name] = self._values(v, self.parameters[name], f"{self.name}: parameter {name}")
+        self._parameter_values = values
+
+    def _shape(self, v) -> tuple[int, ...]:
+        """The dimensions of an FMI 3 array variable (() for a scalar), structural parameters resolved."""
+        dims = []
+        for d in getattr(v, "dimensions", None) or []:
+            if d.start not in (None, ""):
+                dims.append(int(d.start))
+                continue
+            sp = self._by_vr.get(d.valueReference)
+            if sp is None:
+                raise BadFMUError(f"{self.path}: a dimension of {v.name} names value reference {d.valueReference}, "
+                                  "which is no variable")
+            value = self.parameters.get(sp.name, sp.start)
+            try:
+                n = int(value)
+            except (TypeError, ValueError):
+                raise BadFMUError(f"{self.path}: the dimension of {v.name} is structural parameter {sp.name}, "
+                                  f"whose value {value!r} is not an integer") from None
+            if n < 0:
+                raise InputError(f"{self.name}: structural parameter {sp.name} = {n} sizes {v.name}; "
+                                 "it must be 0 or more")
+            dims.append(n)
+        return tuple(dims)
+
+    def _values(self, v, value, what: str) -> list:
+        """A value given for variable v as the flat list its FMI call takes; InputError if it cannot be."""
+        type_ = _type_of(v)
+        shape = self._shape(v) if type_ is not None else ()
+        n = int(np.prod(shape)) if shape else 1
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        items = list(_flatten(value)) if isinstance(value, (list, tuple)) else [value]
+        if len(items) != n:
+            raise InputError(f"{what} takes {n} value{'s' if n != 1 else ''} (shape {shape or 'scalar'}), "
+                             f"got {len(items)}")
+        out = []
+        for item in items:
+            if type_ == "String":
+                if not isinstance(item, str):
+                    raise InputError(f"{what} is a String; got {item!r}")
+                out.append(item)
+            elif type_ == "Binary":
+                if isinstance(item, str):
+                    try:
+                        item = bytes.fromhex(item)
+                    except ValueError:
+                        raise InputError(f"{what} is a Binary: give bytes or a string of hex digits, "
+                                         f"got {item!r}") from None
+                if not isinstance(item, (bytes, bytearray)):
+                    raise InputError(f"{what} is a Binary: give bytes or a string of hex digits, got {item!r}")
+                out.append(bytes(item))
+            else:
+                slot = np.zeros(1)
+                try:
+                    T.store(slot, 0, type_, _parsed(item, type_))
+                except WiringError as exc:
+                    raise InputError(f"{what}: {exc}") from None
+                out.append(T.slot_values(slot, [type_])[0])
+        return out
 
     def _bind_buffers(self) -> None:
-        g = self._groups
-        self._in = {k: np.zeros(len(g["input", k])) for k in ("real", "int", "bool")}
-        self._out = {k: np.zeros(len(g["output", k])) for k in ("real", "int", "bool")}
-        self._vr = {key: (ctypes.c_uint32 * len(vs))(*[v.valueReference for v in vs]) for key, vs in g.items()}
-        n_in_real = len(g["input", "real"])
-        n_out_real = len(g["output", "real"])
-        self._split_in = (n_in_real, n_in_real + len(g["input", "int"]))
-        self._split_out = (n_out_real, n_out_real + len(g["output", "int"]))
-        # integers travel in numpy int32 buffers; FMI 2 booleans are ints, FMI 3's are bytes
-        self._in["int"] = np.zeros(len(g["input", "int"]), dtype=np.int32)
-        self._out["int"] = np.zeros(len(g["output", "int"]), dtype=np.int32)
-        bool_dtype = np.int32 if self.fmi_version == "2.0" else np.bool_
-        self._in["bool"] = np.zeros(len(g["input", "bool"]), dtype=bool_dtype)
-        self._out["bool"] = np.zeros(len(g["output", "bool"]), dtype=bool_dtype)
+        """Each group's buffer of the FMI type: numeric groups a numpy array, strings and binaries ctypes."""
+        dtypes = _DTYPES[self.fmi_version]
+        for group in self._groups["input"] + self._groups["output"]:
+            if group.kind == "o":
+                if group.type == "String":
+                    group.buffer = (ctypes.c_char_p * max(1, group.n))()
+                else:
+                    group.buffer = (ctypes.c_void_p * max(1, group.n))()
+                    group.sizes = (ctypes.c_size_t * max(1, group.n))()
+                group.keep = []
+            else:
+                group.buffer = np.zeros(group.n, dtype=dtypes[group.type])
+                group.bool32 = group.type == "Boolean" and self.fmi_version == "2.0"
+            group.call = ("fmi2" if self.fmi_version == "2.0" else "fmi3") + \
+                ("Set" if group.causality == "input" else "Get") + _CALLS[self.fmi_version][group.type]
 
     def _bind_calls(self) -> None:
         """ctypes prototypes of the hot-path functions, with their arguments prebuilt."""
@@ -166,29 +304,26 @@ class FMUParticipant(Participant):
         lib = self._fmu.dll
         handle = c.c_void_p(self._component)
         fmi2 = self.fmi_version == "2.0"
-        prefix = "fmi2" if fmi2 else "fmi3"
-        names = {"real": ("SetReal", "GetReal") if fmi2 else ("SetFloat64", "GetFloat64"),
-                 "int": ("SetInteger", "GetInteger") if fmi2 else ("SetInt32", "GetInt32"),
-                 "bool": ("SetBoolean", "GetBoolean")}
-        args = [c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p] + ([] if fmi2 else [c.c_size_t])
-        proto = c.CFUNCTYPE(c.c_int, *args)
-        self._calls = {"in": [], "out": []}
-        for direction, causality, which in (("in", "input", 0), ("out", "output", 1)):
-            buffers = self._in if direction == "in" else self._out
-            for kind in ("real", "int", "bool"):
-                n = len(self._groups[causality, kind])
-                if not n:
-                    continue
-                name = prefix + names[kind][which]
-                fn = proto(c.cast(getattr(lib, name), c.c_void_p).value)
-                vr = c.cast(self._vr[causality, kind], c.c_void_p)
-                call_args = (handle, vr, c.c_size_t(n), c.c_void_p(buffers[kind].ctypes.data))
-                if not fmi2:
-                    call_args += (c.c_size_t(n),)
-                self._calls[direction].append((kind, fn, call_args, name))
+        tail = [] if fmi2 else [c.c_size_t]
+        for group in self._groups["input"] + self._groups["output"]:
+            vr = c.cast(group.vr, c.c_void_p)
+            n = c.c_size_t(len(group.variables))
+            if group.type == "Binary":
+                proto = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p, c.c_void_p, c.c_size_t)
+                args = (handle, vr, n, c.cast(group.sizes, c.c_void_p), c.cast(group.buffer, c.c_void_p),
+                        c.c_size_t(group.n))
+            else:
+                proto = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_void_p, c.c_size_t, c.c_void_p, *tail)
+                data = (c.cast(group.buffer, c.c_void_p) if group.kind == "o"
+                        else c.c_void_p(group.buffer.ctypes.data))
+                args = (handle, vr, n, data) + (() if fmi2 else (c.c_size_t(group.n),))
+            group.fn = proto(c.cast(getattr(lib, group.call), c.c_void_p).value)
+            group.args = args
         if fmi2:
             self._do_step = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_double, c.c_double, c.c_int)(
                 c.cast(lib.fmi2DoStep, c.c_void_p).value)
+            self._boolean_status = c.CFUNCTYPE(c.c_int, c.c_void_p, c.c_int, c.c_void_p)(
+                c.cast(lib.fmi2GetBooleanStatus, c.c_void_p).value)
             self._step_args = (handle,)
         else:
             self._flags = [c.c_bool() for _ in range(3)] + [c.c_double()]
@@ -196,10 +331,11 @@ class FMUParticipant(Participant):
                                         c.c_void_p, c.c_void_p, c.c_void_p)(c.cast(lib.fmi3DoStep, c.c_void_p).value)
             self._step_args = (handle,)
             self._step_tail = (True,) + tuple(c.cast(c.byref(f), c.c_void_p) for f in self._flags)
-        self._in_real = self._in["real"]
-        self._only_real_inputs = (len(self._calls["in"]) == 1 and self._calls["in"][0][0] == "real")
-        if self._only_real_inputs:
-            _, self._set_real, self._set_real_args, self._set_real_name = self._calls["in"][0]
+        ins = self._groups["input"]
+        self._only_f64_inputs = len(ins) == 1 and ins[0].type == "Float64"
+        if self._only_f64_inputs:
+            self._in_f64 = ins[0].buffer
+            self._set_f64, self._set_f64_args, self._set_f64_name = ins[0].fn, ins[0].args, ins[0].call
 
     def _logger(self):
         from fmpy import fmi2
@@ -230,7 +366,9 @@ class FMUParticipant(Participant):
             if self.fmi_version == "2.0":
                 fmu.instantiate(callbacks=self._logger(), loggingOn=True)
             else:
-                fmu.instantiate(loggingOn=True, logMessage=self._logger())
+                # event mode is declined (the master has none); early return is accepted and completed
+                fmu.instantiate(loggingOn=True, logMessage=self._logger(), eventModeUsed=False,
+                                earlyReturnAllowed=True)
         except Exception as exc:
             raise BadFMUError(self._message("instantiation", start_ns, exc)) from None
         self._instantiated = True
@@ -249,108 +387,213 @@ class FMUParticipant(Participant):
         self._component = fmu.component
         self._bind_calls()
         self._t_ns = start_ns
+        self.early_returns = 0
 
     def _set_start_values(self) -> None:
         fmu = self._fmu
-        for name, value in self.parameters.items():
+        calls = _CALLS[self.fmi_version]
+        for name, values in self._parameter_values.items():   # structural parameters first
             v = self._by_name[name]
-            vr = [v.valueReference]
-            if v.type in _REAL:
-                fmu.setReal(vr, [float(value)]) if self.fmi_version == "2.0" else fmu.setFloat64(vr, [float(value)])
-            elif v.type in _BOOL:
-                fmu.setBoolean(vr, [bool(value)])
-            else:
-                fmu.setInteger(vr, [int(value)]) if self.fmi_version == "2.0" else fmu.setInt32(vr, [int(value)])
+            type_ = _type_of(v)
+            if type_ not in calls:
+                raise FMUSetupError(f"{self.name}: parameter {name} is a {type_}, which FMI {self.fmi_version} "
+                                    "has no call for")
+            getattr(fmu, "set" + calls[type_])([v.valueReference], values)
 
     def initial_inputs(self) -> np.ndarray:
-        """Start values of the inputs (what unconnected inputs keep)."""
-        out = []
-        for k in ("real", "int", "bool"):
-            for v in self._groups["input", k]:
-                start = self.parameters.get(v.name, v.start)
-                if start in (None, ""):
-                    out.append(0.0)
-                elif isinstance(start, str) and start.lower() in ("true", "false"):
-                    out.append(1.0 if start.lower() == "true" else 0.0)
-                else:
-                    out.append(float(start))
-        return np.array(out)
+        """Start values of the inputs as slots (what unconnected inputs keep); String and Binary
+        inputs' start values go to ``object_in``."""
+        slots = np.zeros(len(self.inputs))
+        for group in self._groups["input"]:
+            at = group.slot
+            for v, n in zip(group.variables, group.counts):
+                given = self._parameter_values.get(v.name)
+                values = given if given is not None else self._start_values(v, n)
+                for j, value in enumerate(values):
+                    if group.kind == "o":
+                        self.object_in[at + j] = value
+                    else:
+                        T.store(slots, at + j, group.type, value)
+                at += n
+        return slots
+
+    def _start_values(self, v, n: int) -> list:
+        """A variable's start values from its description (zeros, false, "" or b"" when it has none)."""
+        type_ = _type_of(v)
+        start = v.start
+        default = {"String": "", "Binary": b""}.get(type_, 0)
+        if start in (None, ""):
+            return [default if type_ != "Boolean" else False] * n
+        if isinstance(start, (list, tuple)):
+            items = list(start)
+        elif type_ in ("String",):
+            items = [start]
+        else:
+            items = str(start).split()
+        items = [_parsed(item, type_) for item in items]
+        if len(items) == 1 and n != 1:
+            items = items * n
+        return items
 
     # -- the hot path -------------------------------------------------------------------
     def set_inputs(self, values: np.ndarray) -> None:
-        if self._only_real_inputs:                 # the common case, kept to one copy and one call
-            self._in_real[:] = values
-            if self._set_real(*self._set_real_args) > 1:
-                raise self._status_error(self._set_real_name, self._t_ns)
+        if self._only_f64_inputs:                 # the common case, kept to one copy and one call
+            self._in_f64[:] = values
+            if self._set_f64(*self._set_f64_args) > 1:
+                raise self._status_error(self._set_f64_name, self._t_ns)
             return
-        a, b = self._split_in
-        self._in["real"][:] = values[:a]
-        if b > a:
-            self._in["int"][:] = np.rint(values[a:b])
-        if len(values) > b:
-            self._in["bool"][:] = values[b:] != 0
-        for _, fn, args, name in self._calls["in"]:
-            if fn(*args) > 1:
-                raise self._status_error(name, self._t_ns)
+        ints = values.view(np.int64)
+        for g in self._groups["input"]:
+            a, b = g.slot, g.slot + g.n
+            if g.kind == "f":
+                g.buffer[:] = values[a:b]
+            elif g.kind == "i":
+                g.buffer[:] = ints[a:b]
+            elif g.kind == "u":
+                g.buffer[:] = values[a:b].view(np.uint64)
+            else:
+                self._objects_to_buffer(g, self.object_in[a:b])
+            if g.fn(*g.args) > 1:
+                raise self._status_error(g.call, self._t_ns)
 
     def get_outputs(self, out: np.ndarray) -> None:
-        for _, fn, args, name in self._calls["out"]:
-            if fn(*args) > 1:
-                raise self._status_error(name, self._t_ns)
-        a, b = self._split_out
-        out[:a] = self._out["real"]
-        if b > a:
-            out[a:b] = self._out["int"]
-        if len(out) > b:
-            out[b:] = self._out["bool"]
+        for g in self._groups["output"]:
+            if g.fn(*g.args) > 1:
+                raise self._status_error(g.call, self._t_ns)
+            a, b = g.slot, g.slot + g.n
+            if g.kind == "f":
+                out[a:b] = g.buffer
+            elif g.kind == "i":
+                out[a:b].view(np.int64)[:] = (g.buffer != 0) if g.bool32 else g.buffer
+            elif g.kind == "u":
+                out[a:b].view(np.uint64)[:] = g.buffer
+            else:
+                self.object_out[a:b] = self._objects_from_buffer(g)
+
+    def _objects_to_buffer(self, g, values) -> None:
+        if g.type == "String":
+            g.keep = [(v if isinstance(v, str) else "").encode("utf-8") for v in values]
+            for j, data in enumerate(g.keep):
+                g.buffer[j] = data
+        else:
+            g.keep = [ctypes.create_string_buffer(bytes(v or b""), max(1, len(v or b""))) for v in values]
+            for j, (data, v) in enumerate(zip(g.keep, values)):
+                g.buffer[j] = ctypes.cast(data, ctypes.c_void_p).value
+                g.sizes[j] = len(v or b"")
+
+    def _objects_from_buffer(self, g) -> list:
+        if g.type == "String":
+            return [(g.buffer[j] or b"").decode("utf-8", "replace") for j in range(g.n)]
+        return [ctypes.string_at(g.buffer[j], g.sizes[j]) if g.buffer[j] else b"" for j in range(g.n)]
 
     def do_step(self, t_ns: int, dt_ns: int) -> None:
         if self.fmi_version == "2.0":
             status = self._do_step(*self._step_args, t_ns / 1e9, dt_ns / 1e9, 1)
+            if status == 2:
+                self._discarded(t_ns, dt_ns)
         else:
             status = self._do_step(*self._step_args, t_ns / 1e9, dt_ns / 1e9, *self._step_tail)
+            if status <= 1 and self._flags[2].value and not self._flags[1].value:
+                status = self._complete_early_return(t_ns, dt_ns)
             if status <= 1 and self._flags[1].value:
-                raise FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
+                self._t_ns = t_ns + dt_ns
+                raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
+            if status == 2:
+                raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi3Discard) without asking "
+                                             "to terminate; a fixed-step master cannot redo it"))
         if status > 1:
             raise self._status_error("doStep", t_ns)
         self._t_ns = t_ns + dt_ns
 
-    def compiled(self):
-        """The FMU for the compiled engine (cosim.master.compiled): its own C functions, reals only.
+    @property
+    def stop_detail(self) -> str:
+        """How this FMU asks to end the simulation, for the stop event."""
+        return ("its doStep returned terminateSimulation" if self.fmi_version == "3.0"
+                else "its doStep returned fmi2Discard with fmi2Terminated")
 
-        None when the FMU has integer or boolean ports (the Python engine runs).
-        """
+    def _complete_early_return(self, t_ns: int, dt_ns: int) -> int:
+        """Step on from where the FMU returned early until the end of the master's step."""
+        t_end = (t_ns + dt_ns) / 1e9
+        status, tries = 0, 0
+        while self._flags[2].value and not self._flags[1].value and self._flags[3].value < t_end:
+            tries += 1
+            if tries > _MAX_EARLY_RETURNS:
+                raise FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
+                                             f"row without reaching t = {t_end:.9g} s"))
+            self.early_returns += 1
+            last = self._flags[3].value
+            status = self._do_step(*self._step_args, last, t_end - last, *self._step_tail)
+            if status > 1:
+                break
+        return status
+
+    def _discarded(self, t_ns: int, dt_ns: int) -> None:
+        """FMI 2's fmi2Discard: a terminate request when fmi2Terminated says so, else an error."""
+        flag = ctypes.c_int(0)
+        if self._boolean_status(self._step_args[0], 3, ctypes.byref(flag)) <= 1 and flag.value:   # fmi2Terminated
+            self._t_ns = t_ns + dt_ns
+            raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
+        raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi2Discard) without asking to "
+                                     "terminate; a fixed-step master cannot redo it"))
+
+    @property
+    def compiled_refusal(self) -> str | None:
+        """Why the compiled engine cannot run this FMU, or None."""
+        if not self.object_ports:
+            return None
+        names = [p.name for p in self.inputs + self.outputs if p.type in T.OBJECTS]
+        return (f"participant {self.name} has String or Binary ports ({', '.join(names[:4])}"
+                f"{', ...' if len(names) > 4 else ''}), which the Python engine carries")
+
+    def compiled(self):
+        """The FMU for the compiled engine (cosim.master.compiled): its own C functions, every numeric
+        and Boolean type. None when the FMU has String or Binary ports (the Python engine runs)."""
+        if self.object_ports:
+            return None
         from cosim.master.compiled import CompiledForm
         from cosim.native import structs as S
-        g = self._groups
-        if g["input", "int"] or g["input", "bool"] or g["output", "bool"]:
-            return None
         fmi2 = self.fmi_version == "2.0"
         lib = self._fmu.dll
-        names = ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if fmi2 else ("fmi3SetFloat64", "fmi3GetFloat64",
-                                                                            "fmi3DoStep")
-        set_fn, get_fn, step_fn = (ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names)
-        vr_in, vr_out = self._vr["input", "real"], self._vr["output", "real"]
-        st = S.Fmu(fmi3=0 if fmi2 else 1, instance=self._component, set_fn=set_fn, get_fn=get_fn, step_fn=step_fn,
-                   vr_in=ctypes.addressof(vr_in), n_in=len(vr_in), vr_out=ctypes.addressof(vr_out),
-                   n_out=len(vr_out), out=S.dptr(self._out["real"]), t_ns=self._t_ns)
-        if g["output", "int"]:
-            vr_int = self._vr["output", "int"]
-            get_int = getattr(lib, "fmi2GetInteger" if fmi2 else "fmi3GetInt32")
-            st.get_int_fn = ctypes.cast(get_int, ctypes.c_void_p).value
-            st.vr_out_int, st.n_out_int = ctypes.addressof(vr_int), len(vr_int)
-            st.out_int = self._out["int"].ctypes.data
+        tables = {}
+        for causality in ("input", "output"):
+            groups = self._groups[causality]
+            table = (S.Group * max(1, len(groups)))()
+            for j, g in enumerate(groups):
+                element = _EL_BOOL32 if g.bool32 else _ELEMENTS[g.buffer.dtype.type]
+                # 8-byte values (Float64, Int64, UInt64, FMI 3 Enumeration) are their slots: the call reads
+                # and writes them in place
+                direct = g.buffer.dtype.itemsize == 8
+                table[j] = S.Group(element=element, fn=ctypes.cast(getattr(lib, g.call), ctypes.c_void_p).value,
+                                   vr=ctypes.addressof(g.vr), nvr=len(g.variables), nvalues=g.n,
+                                   buf=0 if direct else g.buffer.ctypes.data, slot=g.slot)
+            tables[causality] = table
+        step_fn = ctypes.cast(lib.fmi2DoStep if fmi2 else lib.fmi3DoStep, ctypes.c_void_p).value
+        status_fn = ctypes.cast(lib.fmi2GetBooleanStatus, ctypes.c_void_p).value if fmi2 else 0
+        st = S.Fmu(fmi3=0 if fmi2 else 1, instance=self._component, step_fn=step_fn, status_fn=status_fn,
+                   inputs=ctypes.addressof(tables["input"]), n_inputs=len(self._groups["input"]),
+                   outputs=ctypes.addressof(tables["output"]), n_outputs=len(self._groups["output"]),
+                   max_early=_MAX_EARLY_RETURNS, t_ns=self._t_ns)
+        calls = {S.E_SET: [g.call for g in self._groups["input"]], S.E_GET: [g.call for g in self._groups["output"]]}
 
         def error(code, t_ns):
-            if code == S.E_TERMINATE:
-                return FMUError(f"{self.name} asked to terminate the simulation at t = {t_ns * 1e-9:.6f} s")
-            call = {S.E_SET: names[0], S.E_GET: names[1], S.E_STEP: "doStep",
-                    S.E_GET_INT: "fmi2GetInteger" if fmi2 else "fmi3GetInt32"}.get(code, S.ERRORS.get(code, "?"))
-            return self._status_error(call, t_ns)
+            if code in calls:
+                return self._status_error(calls[code][int(st.err_group)], t_ns)
+            if code == S.E_DISCARD:
+                return FMUError(self._message("doStep", t_ns, "it discarded the step without asking to terminate; "
+                                              "a fixed-step master cannot redo it"))
+            if code == S.E_EARLY:
+                return FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
+                                              "row without reaching the end of the step"))
+            if code == S.E_STEP:
+                return self._status_error("doStep", t_ns)
+            return FMUError(f"{self.name}: {S.ERRORS.get(code, 'kernel error')} at t = {t_ns * 1e-9:.6f} s")
 
         def finish():
             self._t_ns = int(st.t_ns)
-        return CompiledForm(S.K_FMI3 if not fmi2 else S.K_FMI2, st, error=error, finish=finish)
+            self.early_returns += int(st.early_returns)
+            st.early_returns = 0
+        return CompiledForm(S.K_FMI3 if not fmi2 else S.K_FMI2, st, error=error, finish=finish,
+                            keep=(tables["input"], tables["output"]))
 
     def _status_error(self, function: str, t_ns: int) -> FMUError:
         return self._error(function, t_ns, "returned an error status")
@@ -376,7 +619,7 @@ class FMUParticipant(Participant):
     def _error(self, what: str, t_ns: int, exc: Exception) -> FMUError:
         return FMUError(self._message(what, t_ns, exc))
 
-    def _message(self, what: str, t_ns: int, exc: Exception) -> str:
+    def _message(self, what: str, t_ns: int, exc) -> str:
         log = "; ".join(self.messages) if self.messages else "no message logged"
         return f"{self.name}: {what} failed at t = {t_ns * 1e-9:.6f} s ({exc}); FMU log: {log}"
 
@@ -398,6 +641,60 @@ class FMUParticipant(Participant):
                 return z.read(f"resources/{name}")
         except KeyError:
             raise BadFMUError(f"{self.path} has no resources/{name}") from None
+
+
+#: early returns in a row within one master step before the FMU is given up on
+_MAX_EARLY_RETURNS = 1000
+
+
+def _type_of(v) -> str | None:
+    """The FMI 3 type name of a variable, or None for one the master does not carry (Clock)."""
+    name = v.type
+    if name in T.TYPES:
+        return name
+    return T.FMI2_NAMES.get(name)
+
+
+def _flatten(value):
+    for item in value:
+        if isinstance(item, (list, tuple)):
+            yield from _flatten(item)
+        else:
+            yield item
+
+
+def _parsed(item, type_: str):
+    """A start value from a modelDescription (text) or a system file, as the type's Python value."""
+    if not isinstance(item, str):
+        return item
+    text = item.strip()
+    if type_ == "Boolean":
+        if text.lower() in ("true", "1"):
+            return True
+        if text.lower() in ("false", "0"):
+            return False
+        return text
+    if type_ == "Binary":
+        return bytes.fromhex(text)
+    if type_ == "String":
+        return item
+    try:
+        return float(text) if type_ in T.FLOATS else int(text)
+    except ValueError:
+        return text
+
+
+def _ports(v, type_: str, shape: tuple[int, ...]) -> list[Port]:
+    unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None) or ""
+    description = v.description or ""
+    if not shape:
+        return [Port(v.name, unit, description, type_, v.name, ())]
+    out = []
+    for flat in range(int(np.prod(shape))):
+        index = np.unravel_index(flat, shape)
+        out.append(Port(f"{v.name}[{','.join(str(i + 1) for i in index)}]", unit, description, type_, v.name,
+                        tuple(shape)))
+    return out
 
 
 _FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}
@@ -431,11 +728,6 @@ def _fmi2_callbacks(fmi2):
     except Exception:
         pass
     return callbacks
-
-
-def _port(v, md) -> Port:
-    unit = v.unit or (v.declaredType.unit if getattr(v, "declaredType", None) is not None else None) or ""
-    return Port(v.name, unit or "", v.description or "")
 
 
 def _has_feedthrough(md) -> bool:

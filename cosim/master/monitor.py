@@ -3,8 +3,9 @@
 The master knows nothing of what the signals mean: the caller declares, as
 data, which outputs must stay within which bounds (a scenario's ``[limits]``
 table: "the platform stays inside the workspace box, the loop-closure residual
-below 1 mm"). Every output of every participant is also checked for NaN and
-infinity. Checks run every ``every_ns`` of simulated time, which bounds how late
+below 1 mm"). Every floating-point output of every participant is also
+checked for NaN and infinity (an integer's slot holds its bits, not a float:
+cosim.master.types); a bound on an integer output compares its value. Checks run every ``every_ns`` of simulated time, which bounds how late
 a divergence is caught while keeping the cost off most steps.
 
 One test, in numpy, on rows of exchanged values: the Python engine hands it
@@ -55,6 +56,17 @@ class DivergenceMonitor(Observer):
         self.index = np.array([system.signal(b.participant, b.output) for b in self.bounds], dtype=np.intp)
         self.low = np.array([b.low for b in self.bounds], dtype=float)
         self.high = np.array([b.high for b in self.bounds], dtype=float)
+        from cosim.master.types import slot_kind
+        kinds = [slot_kind(system.output_types[j]) for j in self.index]
+        bad = [b for b, k in zip(self.bounds, kinds) if k == "o"]
+        if bad:
+            from cosim.errors import WiringError
+            raise WiringError(f"a bound on {bad[0].participant}.{bad[0].output}, a "
+                              f"{system.output_types[system.signal(bad[0].participant, bad[0].output)]}: "
+                              "only numbers have bounds")
+        self._ints = np.array([k == "i" for k in kinds], dtype=bool)
+        self._uints = np.array([k == "u" for k in kinds], dtype=bool)
+        self._floats = system.float_slots
 
     def sample(self, t_ns: int, phase: int) -> None:
         # called at every exchange on the Python engine: the checks fall at the same exchanges
@@ -69,8 +81,13 @@ class DivergenceMonitor(Observer):
 
     def _check(self, t_ns: np.ndarray, rows: np.ndarray) -> None:
         """Raise StopRun at the first row (in time) that fails."""
-        finite = np.isfinite(rows).all(axis=1)
+        finite = np.isfinite(rows[:, self._floats]).all(axis=1)
         values = rows[:, self.index]
+        if self._ints.any() or self._uints.any():
+            raw = values
+            values = raw.copy()
+            values[:, self._ints] = raw[:, self._ints].view(np.int64)
+            values[:, self._uints] = raw[:, self._uints].view(np.uint64)
         inside = ((values >= self.low) & (values <= self.high)).all(axis=1) if len(self.index) else finite
         ok = finite & inside
         if ok.all():
@@ -79,7 +96,7 @@ class DivergenceMonitor(Observer):
         t = int(t_ns[r])
         row = rows[r]
         if not finite[r]:
-            bad = int(np.flatnonzero(~np.isfinite(row))[0])
+            bad = int(self._floats[np.flatnonzero(~np.isfinite(row[self._floats]))[0]])
             raise StopRun(f"diverged: {self._name(bad)} is {float(row[bad])} at t = {t * 1e-9:.4f} s", at_ns=t)
         j = int(np.flatnonzero((values[r] < self.low) | (values[r] > self.high))[0])
         b, v = self.bounds[j], float(values[r, j])

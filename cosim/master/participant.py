@@ -1,13 +1,24 @@
 """What the master needs of a participant, and nothing of what it models.
 
-A participant has named, unit-carrying input and output ports, a
+A participant has named, typed, unit-carrying input and output ports, a
 communication step (integer nanoseconds), and four calls the master makes in
 a fixed pattern (see cosim.master.system for the coupling):
 
-    set_inputs(values)      values: float64 (n_inputs,), in port order
-    get_outputs(out)        fills out: float64 (n_outputs,), in port order
+    set_inputs(values)      values: (n_inputs,) slots, in port order
+    get_outputs(out)        fills out: (n_outputs,) slots, in port order
     do_step(t_ns, dt_ns)    advances from t_ns to t_ns + dt_ns
     terminate()
+
+Slots are 8 bytes, one per port, in a float64 array: a Float64 or Float32
+port's slot is its value; an integer, Boolean or Enumeration port's slot holds
+an int64 (read it through ``values.view(np.int64)``); cosim.master.types says
+how each type is held. String and Binary ports (``object_ports``) travel as
+Python objects in ``object_in`` / ``object_out`` (lists as long as the inputs
+and outputs), on the Python engine.
+
+A participant that asks to end the simulation (an FMU's terminate request)
+raises :class:`StopRequest` from ``do_step``: the run ends normally after that
+step, with the final exchange observed.
 
 ``feedthrough`` says whether outputs read at a communication point may depend
 on inputs set at that same point (an FMU's direct feedthrough, a measurement
@@ -28,13 +39,29 @@ import numpy as np
 from cosim.errors import WiringError
 
 
+class StopRequest(Exception):
+    """Raised by ``do_step`` when the participant asks to end the simulation (not an error)."""
+
+    def __init__(self, participant: str, t_ns: int, detail: str = ""):
+        super().__init__(f"{participant} asked to end the simulation at t = {t_ns * 1e-9:.6f} s"
+                         + (f" ({detail})" if detail else ""))
+        self.participant, self.t_ns, self.detail = participant, int(t_ns), detail
+
+
 @dataclass(frozen=True)
 class Port:
-    """A scalar signal: ``name`` as in an FMU ("q[1]", "u[2,3]"), SI ``unit``."""
+    """A scalar signal: ``name`` as in an FMU ("q[1]", "u[2,3]"), SI ``unit``, FMI 3 ``type``.
+
+    An element of an FMI 3 array variable keeps the variable's name in ``variable`` and its
+    shape in ``shape`` (row-major elements, ``name`` "x[2,1]"); a scalar has ``shape`` ().
+    """
 
     name: str
     unit: str = ""
     description: str = ""
+    type: str = "Float64"
+    variable: str = ""
+    shape: tuple[int, ...] = ()
 
     @property
     def field(self) -> str:
@@ -63,6 +90,9 @@ class Participant(ABC):
     #: communication step in ns; the system checks it is a multiple of the master step
     step_ns: int
     feedthrough: bool = False
+    #: String and Binary values (see the module docstring); None when the participant has none
+    object_in: list | None = None
+    object_out: list | None = None
 
     def initialize(self, start_ns: int) -> None:
         """Called once before the first exchange, at the start time."""

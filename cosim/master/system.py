@@ -35,10 +35,17 @@ fixed-step algorithm): a feedthrough participant's output then reaches its
 target one communication step later. It is there to compare with such
 masters, not for the study (docs/cosimulation.md).
 
-Values live in one float64 buffer holding every output of every participant;
-each participant's inputs are gathered from it with a precomputed index array
-into a preallocated buffer. Unconnected inputs keep the participant's initial
-input values.
+Values live in one buffer of 8-byte slots holding every output of every
+participant (cosim.master.types: a float64 array whose integer slots are int64
+bits); each participant's inputs are gathered from it with a precomputed index
+array into a preallocated buffer. Unconnected inputs keep the participant's
+initial input values.
+
+Types are checked here too: a connection joins ports of one type (it copies
+the slot), or names a conversion to the input's type (``"a.n -> b.x as
+Float64"``, cosim.master.types.conversion), or is a WiringError naming both
+ends and their types. String and Binary values travel beside the buffer, in
+``objects`` (the Python engine carries them).
 """
 from __future__ import annotations
 
@@ -48,6 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.errors import WiringError
+from cosim.master import types as T
 from cosim.master.participant import Participant, _summarise
 
 #: how values cross at a communication point (see the module docstring)
@@ -56,26 +64,36 @@ ALGORITHMS = ("gauss-seidel", "jacobi")
 
 @dataclass(frozen=True)
 class Connection:
-    """Output ``source.output`` feeds input ``target.input`` (names as in the ports)."""
+    """Output ``source.output`` feeds input ``target.input`` (names as in the ports), converted to
+    the type ``convert`` names when it is not None (cosim.master.types.conversion)."""
 
     source: str
     output: str
     target: str
     input: str
+    convert: str | None = None
 
     @classmethod
     def parse(cls, text: str) -> "Connection":
-        """``"plant.q[1] -> controller.q[1]"``."""
+        """``"plant.q[1] -> controller.q[1]"``, or ``"a.n -> b.x as Float64"`` for a conversion."""
+        body, convert = text, None
+        head, sep, tail = text.rpartition(" as ")
+        if sep and "->" in head and tail.strip() and " " not in tail.strip():
+            body, convert = head, tail.strip()
         try:
-            left, right = (part.strip() for part in text.split("->"))
+            left, right = (part.strip() for part in body.split("->"))
             source, output = left.split(".", 1)
             target, inp = right.split(".", 1)
         except ValueError:
-            raise WiringError(f"connection {text!r} is not of the form 'source.output -> target.input'") from None
-        return cls(source.strip(), output.strip(), target.strip(), inp.strip())
+            raise WiringError(f"connection {text!r} is not of the form 'source.output -> target.input' "
+                              "(optionally followed by 'as TYPE')") from None
+        if convert is not None:
+            T.canonical(convert)       # an unknown type name is refused here
+        return cls(source.strip(), output.strip(), target.strip(), inp.strip(), convert)
 
     def __str__(self) -> str:
-        return f"{self.source}.{self.output} -> {self.target}.{self.input}"
+        return f"{self.source}.{self.output} -> {self.target}.{self.input}" + (
+            f" as {self.convert}" if self.convert else "")
 
 
 def connect_matching(source: Participant, target: Participant, names=None, *, rename=None) -> list[Connection]:
@@ -103,11 +121,16 @@ class _Slot:
     participant: Participant
     out_offset: int
     n_out: int
-    in_index: np.ndarray          # into the global output buffer, for connected inputs
-    in_mask: np.ndarray           # which inputs are connected
+    in_index: np.ndarray          # into the global output buffer, for inputs connected by copies
+    in_mask: np.ndarray           # which inputs are connected by copies
     in_buffer: np.ndarray
     stride: int                   # step in master steps
     sources: set = field(default_factory=set)
+    #: (input, output slot, conversion code) of converted connections, and the connections
+    in_convert: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    convert_connections: list = field(default_factory=list)
+    #: (input, output slot) of String and Binary connections
+    in_objects: list = field(default_factory=list)
 
 
 class System:
@@ -159,6 +182,13 @@ class System:
             offsets[p.name] = total
             total += len(p.outputs)
         self.outputs = np.zeros(total)
+        #: the type of every slot of ``outputs`` (cosim.master.types)
+        self.output_types = [port.type for p in participants for port in p.outputs]
+        kinds = [T.slot_kind(t) for t in self.output_types]
+        #: the slots holding floats (the others are not checked for NaN, their bits are integers)
+        self.float_slots = np.array([j for j, k in enumerate(kinds) if k == "f"], dtype=np.intp)
+        #: String and Binary outputs, by slot (None when no participant has such ports)
+        self.objects = [None] * total if "o" in kinds else None
         self.slots: dict[str, _Slot] = {}
         for p in participants:
             self.slots[p.name] = _Slot(
@@ -169,6 +199,7 @@ class System:
 
         wired: dict[tuple[str, str], Connection] = {}
         index_lists = {p.name: np.full(len(p.inputs), -1, dtype=np.intp) for p in participants}
+        converted: dict[str, list] = {p.name: [] for p in participants}
         for c in self.connections:
             src = self._participant(c.source, c)
             dst = self._participant(c.target, c)
@@ -178,8 +209,20 @@ class System:
             if key in wired:
                 raise WiringError(f"input {c.target}.{c.input} has two sources: {wired[key]} and {c}")
             wired[key] = c
-            index_lists[c.target][in_i] = offsets[c.source] + out_i
+            source_type, target_type = src.outputs[out_i].type, dst.inputs[in_i].type
+            code = T.conversion(source_type, target_type, c.convert,
+                                f"connection {c} ({source_type} -> {target_type})")
+            if code >= 0:
+                converted[c.target].append((in_i, offsets[c.source] + out_i, code, c))
+            elif T.slot_kind(target_type) == "o":
+                self.slots[c.target].in_objects.append((in_i, offsets[c.source] + out_i))
+            else:
+                index_lists[c.target][in_i] = offsets[c.source] + out_i
             self.slots[c.target].sources.add(c.source)
+        for name, items in converted.items():
+            if items:
+                self.slots[name].in_convert = np.array([item[:3] for item in items], dtype=np.int64)
+                self.slots[name].convert_connections = [item[3] for item in items]
         for name, idx in index_lists.items():
             slot = self.slots[name]
             slot.in_mask = idx >= 0

@@ -14,9 +14,11 @@ measurement) writes its interface down once, as a :class:`ModelSpec` holding
 A block is a scalar or an array (shape ``(4, 3)`` for ``u[1,1]`` .. ``u[4,3]``).
 FMI 2 has no arrays: a block is rendered as scalars named with 1-based indices,
 one value reference each. FMI 3 renders a block the same way unless
-``fmi3_array`` asks for one array variable with ``Dimension`` elements. Value
-references are dense, in table order, so that the C core can index its table
-by them.
+``fmi3_array`` asks for one array variable with ``Dimension`` elements (whose
+size a structural parameter may hold: ``dimension``). A block of a type FMI 2
+lacks must be marked ``fmi2=False``, which leaves it out of the FMI 2 FMU: its
+C storage stays, its variable does not exist there. Value references are dense,
+in table order, per version, so that the C core can index its table by them.
 """
 from __future__ import annotations
 
@@ -71,7 +73,10 @@ class Block:
     the blocks the output is a function of at a communication point, or is a
     callable from the 0-based element index to the element names
     ("u[2,1]") it depends on. ``c_name`` is the field of the C values struct
-    (default: the name, made an identifier).
+    (default: the name, made an identifier). ``dimension`` names the UInt64
+    structural parameter whose value is a one-dimensional FMI 3 array's size
+    (its start value must equal the shape). ``fmi2`` False leaves the block out
+    of FMI 2.0.
     """
 
     name: str
@@ -89,6 +94,8 @@ class Block:
     c_name: str | None = None
     min: float | None = None
     max: float | None = None
+    dimension: str | None = None
+    fmi2: bool = True
 
     def __post_init__(self):
         if self.type not in TYPES:
@@ -234,6 +241,8 @@ class ModelSpec:
         """The FMI variables of a version, value references dense from 0, in table order."""
         out = []
         for b in self.blocks:
+            if fmi_version == 2 and not b.fmi2:
+                continue
             if b.shape and fmi_version == 3 and b.fmi3_array:
                 out.append(ScalarOrArray(b, b.name, len(out), None))
                 continue
@@ -266,7 +275,8 @@ class ModelSpec:
             deps = ([sorted(b.depends(idx)) for idx in _indices(b.shape)] if callable(b.depends) else b.depends)
             text = [b.element_description(idx) for idx in _indices(b.shape)]
             return (b.name, b.type, b.causality, b.variability, text, repr(b.start), b.shape, b.unit,
-                    b.initial, deps, b.fmi3_array, b.declared_type, b.field, b.min, b.max)
+                    b.initial, deps, b.fmi3_array, b.declared_type, b.field, b.min, b.max, b.dimension,
+                    b.fmi2)
         text = (repr([stable(b) for b in self.blocks]) + repr(UNITS) + repr(self.enumerations) + self.identifier
                 + repr(self.constants))
         digest = hashlib.sha256(text.encode()).hexdigest()
@@ -479,8 +489,11 @@ def _model_description_3(spec: ModelSpec) -> str:
                                                                         if b.shape else 0]]):
                 ET.SubElement(el, "Start", value=_text(s))
         if v.element is None:
-            for n in b.shape:
-                ET.SubElement(el, "Dimension", start=str(n))
+            if b.dimension is not None:
+                ET.SubElement(el, "Dimension", valueReference=str(spec.variable(b.dimension, 3).value_reference))
+            else:
+                for n in b.shape:
+                    ET.SubElement(el, "Dimension", start=str(n))
     ms = ET.SubElement(root, "ModelStructure")
     for v in variables:
         if v.block.causality == "output":
@@ -592,6 +605,8 @@ def c_header(spec: ModelSpec, fmi_version: int) -> str:
     for v in variables:
         first.setdefault(v.block.name, v.value_reference)
     for b in spec.blocks:
+        if b.name not in first:          # not a variable of this version (its storage stays)
+            continue
         lines.append(f"#define {P}_VR_{b.field.upper()} {first[b.name]}")
         if b.shape:
             lines.append(f"#define {P}_N_{b.field.upper()} {b.count}")

@@ -4,22 +4,28 @@ from __future__ import annotations
 import ctypes as c
 
 K_FMI2, K_FMI3, K_TABLE = 1, 2, 5
-OP_GET, OP_GATHER, OP_SET, OP_STEP = 1, 2, 3, 4
-E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_BAD_KIND, E_GET_INT = 0, 1, 2, 3, 4, 6, 8
+OP_GET, OP_GATHER, OP_SET, OP_STEP, OP_CONVERT = 1, 2, 3, 4, 5
+E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_BAD_KIND, E_DISCARD, E_EARLY, E_CONVERT = 0, 1, 2, 3, 4, 6, 9, 10, 11
 #: what each error code means, for messages
 ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep", E_TERMINATE: "terminate request",
-          E_BAD_KIND: "an unknown participant kind", E_GET_INT: "getting integer outputs"}
+          E_BAD_KIND: "an unknown participant kind", E_DISCARD: "a discarded step",
+          E_EARLY: "early returns without end", E_CONVERT: "a conversion"}
 
 _d = c.POINTER(c.c_double)
 _i64 = c.POINTER(c.c_int64)
 
 
+class Group(c.Structure):
+    _fields_ = [("element", c.c_int32), ("pad", c.c_int32), ("fn", c.c_void_p), ("vr", c.c_void_p),
+                ("nvr", c.c_int64), ("nvalues", c.c_int64), ("buf", c.c_void_p), ("slot", c.c_int64)]
+
+
 class Fmu(c.Structure):
-    _fields_ = [("fmi3", c.c_int32), ("pad", c.c_int32), ("instance", c.c_void_p),
-                ("set_fn", c.c_void_p), ("get_fn", c.c_void_p), ("step_fn", c.c_void_p),
-                ("vr_in", c.c_void_p), ("n_in", c.c_int64), ("vr_out", c.c_void_p), ("n_out", c.c_int64),
-                ("out", _d), ("get_int_fn", c.c_void_p), ("vr_out_int", c.c_void_p), ("n_out_int", c.c_int64),
-                ("out_int", c.c_void_p), ("flags", c.c_bool * 3), ("last_time", c.c_double), ("t_ns", c.c_int64)]
+    _fields_ = [("fmi3", c.c_int32), ("pad", c.c_int32), ("instance", c.c_void_p), ("step_fn", c.c_void_p),
+                ("status_fn", c.c_void_p), ("inputs", c.c_void_p), ("n_inputs", c.c_int64),
+                ("outputs", c.c_void_p), ("n_outputs", c.c_int64), ("flags", c.c_bool * 3),
+                ("last_time", c.c_double), ("max_early", c.c_int64), ("early_returns", c.c_int64),
+                ("err_group", c.c_int64), ("t_ns", c.c_int64)]
 
 
 class Table(c.Structure):
@@ -38,8 +44,9 @@ class Op(c.Structure):
 class Engine(c.Structure):
     _fields_ = [("parts", c.POINTER(Part)), ("n_parts", c.c_int64), ("ops", c.POINTER(Op)),
                 ("sections", _i64), ("hyperperiod", c.c_int64), ("master_step_ns", c.c_int64),
-                ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64),
-                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64)]
+                ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64), ("convs", _i64),
+                ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64), ("err_conv", c.c_int64),
+                ("terminated", c.c_int32), ("term_part", c.c_int32), ("term_k", c.c_int64)]
 
 
 def declare(lib) -> None:
@@ -47,7 +54,7 @@ def declare(lib) -> None:
     from cosim.native import NativeUnavailable
     lib.cosim_sizeof.argtypes = [c.c_int32]
     lib.cosim_sizeof.restype = c.c_int64
-    for which, struct in ((-1, Engine), (-2, Part), (-3, Op), (K_FMI2, Fmu), (K_TABLE, Table)):
+    for which, struct in ((-1, Engine), (-2, Part), (-3, Op), (-4, Group), (K_FMI2, Fmu), (K_TABLE, Table)):
         if lib.cosim_sizeof(which) != c.sizeof(struct):
             raise NativeUnavailable(f"the compiled engine's {struct.__name__} is {lib.cosim_sizeof(which)} bytes, "
                              f"its Python mirror {c.sizeof(struct)}: kernel.c and structs.py disagree")

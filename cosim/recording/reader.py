@@ -47,7 +47,10 @@ class Signals:
     t_ns : ndarray of int64, shape (n,)
         Simulated time of each sample.
     values : ndarray, shape (n, m)
-        One column per port, in ``ports`` order (SI units in ``units``).
+        One float64 column per port, in ``ports`` order (SI units in ``units``), for arithmetic:
+        integers and Booleans as floats, strings and binaries NaN.
+    types : list of str
+        Each port's FMI 3 type; :meth:`column` returns a port's values in it, exactly.
     """
 
     participant: str
@@ -55,6 +58,9 @@ class Signals:
     units: list[str]
     t_ns: np.ndarray
     values: np.ndarray
+    types: list[str] = field(default_factory=list)
+    #: the exact columns of the ports that are not Float64 (int64, uint64, bool, float32, str, bytes arrays)
+    typed: dict = field(default_factory=dict, repr=False)
 
     @property
     def t_s(self) -> np.ndarray:
@@ -64,11 +70,12 @@ class Signals:
         return len(self.t_ns)
 
     def column(self, port: str) -> np.ndarray:
-        """Samples of one port, shape (n,)."""
+        """Samples of one port, shape (n,), in the port's type (float64 for Float64 ports)."""
         try:
-            return self.values[:, self.ports.index(port)]
+            j = self.ports.index(port)
         except ValueError:
             raise LogError(f"/{self.participant} has no signal {port!r}; it has: {', '.join(self.ports)}") from None
+        return self.typed[j] if j in self.typed else self.values[:, j]
 
     __getitem__ = column
 
@@ -337,15 +344,16 @@ def read_log(path) -> RunLog:
         if schema.encoding == schemas.ENCODING_SCHEMA and schema.name.startswith(schemas.SCHEMA_PREFIX):
             ports = json.loads(ch.metadata.get("ports", "[]"))
             units = json.loads(ch.metadata.get("units", "[]"))
+            types = json.loads(ch.metadata.get("types", "null")) or ["Float64"] * len(ports)
             name = ch.topic.lstrip("/")
             try:
-                values = _rows(data, len(ports))
+                values, typed = _decode(data, types)
             except ValueError:
                 problems.append(f"{ch.topic}: messages do not match the schema; skipped")
                 continue
             t = np.concatenate([np.asarray(x, dtype=np.int64).reshape(-1) for x in times[cid]]) if data else \
                 np.zeros(0, dtype=np.int64)
-            signals[name] = Signals(name, ports, units, t, values)
+            signals[name] = Signals(name, ports, units, t, values, list(types), typed)
         elif schema.name == "foxglove.Log" and data:
             events.extend(_decode_events(schema, _messages(data), np.concatenate(
                 [np.asarray(x, dtype=np.int64).reshape(-1) for x in times[cid]]).tolist()))
@@ -428,11 +436,49 @@ def _split_chunk(item: ChunkRecords) -> tuple[list, list]:
     return others, parts
 
 
-def _rows(parts: list, n_fields: int) -> np.ndarray:
-    """(n, n_fields) float64 from CDR messages held as byte strings or (k, size) uint8 blocks."""
-    size = 4 + 8 * n_fields
-    blocks = []
-    loose = []
+def _decode(parts: list, types: list[str]) -> tuple[np.ndarray, dict]:
+    """The messages of a channel of ports of these types: float64 values (n, m) and the exact
+    columns of the ports that are not Float64 (cosim.recording.schemas says how they are encoded)."""
+    m = len(types)
+    if schemas.slots_only(types):
+        bits = _rows(parts, m)
+        typed = {}
+        for j, t in enumerate(types):
+            if t in ("Int64", "Enumeration"):
+                typed[j] = bits[:, j].view(np.int64).copy()
+            elif t == "UInt64":
+                typed[j] = bits[:, j].view(np.uint64).copy()
+        values = bits.copy()
+        for j, column in typed.items():
+            values[:, j] = column
+        return values, typed
+    record = schemas.layout(types)
+    if record is not None:
+        raw = _fixed(parts, record.itemsize)
+        records = np.ascontiguousarray(raw).view(record).reshape(-1)
+        typed = {j: records[f"f{j}"].copy() for j, t in enumerate(types) if t != "Float64"}
+        values = np.empty((len(records), m))
+        for j in range(m):
+            values[:, j] = records[f"f{j}"]
+        return values, typed
+    decoded = [schemas.decode_message(message, types) for message in _messages(parts)]
+    values = np.full((len(decoded), m), np.nan)
+    typed = {}
+    for j, t in enumerate(types):
+        column = [row[j] for row in decoded]
+        if t in ("String", "Binary"):
+            typed[j] = np.array(column, dtype=object)
+            continue
+        exact = np.array(column, dtype=schemas._NUMPY[t]) if column else np.zeros(0, dtype=schemas._NUMPY[t])
+        values[:, j] = exact
+        if t != "Float64":
+            typed[j] = exact
+    return values, typed
+
+
+def _fixed(parts: list, size: int) -> np.ndarray:
+    """(n, size) uint8 from messages of one size held as byte strings or (k, size) uint8 blocks."""
+    blocks, loose = [], []
     for part in parts:
         if isinstance(part, np.ndarray):
             if loose:
@@ -445,10 +491,14 @@ def _rows(parts: list, n_fields: int) -> np.ndarray:
             loose.append(part)
     if loose:
         blocks.append(_block(loose, size))
-    if not blocks:
-        return np.zeros((0, n_fields))
-    raw = np.concatenate(blocks)[:, 4:]
-    return np.ascontiguousarray(raw).view("<f8").reshape(len(raw), n_fields).astype(float)
+    return np.concatenate(blocks) if blocks else np.zeros((0, size), dtype=np.uint8)
+
+
+def _rows(parts: list, n_fields: int) -> np.ndarray:
+    """(n, n_fields) float64 (the bits of 8-byte fields) from CDR messages held as byte strings or
+    (k, size) uint8 blocks."""
+    raw = _fixed(parts, 4 + 8 * n_fields)[:, 4:]
+    return np.ascontiguousarray(raw).view("<f8").reshape(len(raw), n_fields)
 
 
 def _block(messages: list[bytes], size: int) -> np.ndarray:

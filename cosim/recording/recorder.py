@@ -146,11 +146,19 @@ class Recorder(Observer):
             index = sink.channel(f"/{p.name}", schemas.schema_name(p.name), schemas.ENCODING_SCHEMA,
                                  schemas.message_definition(p.name, kept_ports).encode(), schemas.ENCODING_MESSAGE,
                                  schemas.channel_metadata(kept_ports))
-            packed = np.dtype([("header", "V4"), ("values", "<f8", (len(kept_ports),))])
+            types = [port.type for port in kept_ports]
+            if schemas.slots_only(types):      # the message is the row of slots: one copy of their bits
+                packed = np.dtype([("header", "V4"), ("values", "<u8", (len(kept_ports),))])
+            else:                              # a record of typed fields, or (strings) one message at a time
+                packed = schemas.layout(types)
             # a batch is written at the first block end past its time (cosim.master.compiled)
             capacity = batch_stride // slot.stride + 2 + MAX_SEGMENT
-            buf = _Buffer(np.empty((capacity, len(kept_ports))), np.empty(capacity, dtype=np.int64), index, packed)
+            buf = _Buffer(np.empty((capacity, len(kept_ports))), np.empty(capacity, dtype=np.int64), index, packed,
+                          types)
             cols = slot.out_offset + np.array(keep, dtype=np.intp)
+            if any(port.type in ("String", "Binary") for port in kept_ports):
+                buf.object_cols = cols.tolist()
+                buf.objects = [None] * capacity
             # a slice where the kept outputs are contiguous (every project FMU): a view, not a gather
             if len(cols) and cols[-1] - cols[0] + 1 == len(cols):
                 cols = slice(int(cols[0]), int(cols[-1]) + 1)
@@ -214,6 +222,9 @@ class Recorder(Observer):
             n = buf.n
             buf.values[n] = outputs[cols]
             buf.times[n] = t_ns
+            if buf.objects is not None:
+                objects = self.system.objects
+                buf.objects[n] = [objects[c] for c in buf.object_cols]
             buf.n = n + 1
         k = self._k
         if self._scene_stride and k % self._scene_stride == 0:
@@ -253,7 +264,7 @@ class Recorder(Observer):
         streams = []
         for buf in self._buffers:
             if buf.n:
-                streams.append(_pack(buf.index, buf.times[:buf.n].copy(), buf.values[:buf.n], buf.packed))
+                streams.append(_pack(buf))
                 buf.n = 0
         if streams or self._scene_times:
             self.messages += self._sink.batch(streams, self._scene_times, self._scene_poses)
@@ -284,20 +295,33 @@ class Recorder(Observer):
 
 
 class _Buffer:
-    """Rows of one channel waiting for the next batch."""
+    """Rows of one channel waiting for the next batch: slots, times, and (String and Binary
+    ports) the objects of each row."""
 
-    __slots__ = ("values", "times", "n", "index", "packed")
+    __slots__ = ("values", "times", "n", "index", "packed", "types", "objects", "object_cols")
 
-    def __init__(self, values, times, index, packed):
+    def __init__(self, values, times, index, packed, types):
         self.values, self.times, self.n, self.index, self.packed = values, times, 0, index, packed
+        self.types = types
+        self.objects = self.object_cols = None
 
 
-def _pack(index: int, times, rows, packed):
-    """(channel index, times, bytes of all messages, message size): CDR messages back to back."""
-    arr = np.empty(len(times), dtype=packed)
-    arr["header"] = schemas.CDR_HEADER
-    arr["values"] = rows
-    return index, times, arr.tobytes(), packed.itemsize
+def _pack(buf: _Buffer):
+    """(channel index, times, messages, message size): CDR messages back to back in one bytes object,
+    or (size None) a list of messages of varying size."""
+    n = buf.n
+    times, rows = buf.times[:n].copy(), buf.values[:n]
+    if buf.packed is None:
+        # each row's objects are those of every kept port, by position (None for the numbers)
+        messages = [schemas.encode_message(rows[r], buf.objects[r], buf.types) for r in range(n)]
+        return buf.index, times, messages, None
+    if buf.packed.names == ("header", "values"):
+        arr = np.empty(n, dtype=buf.packed)
+        arr["header"] = schemas.CDR_HEADER
+        arr["values"] = rows.view(np.uint64)
+    else:
+        arr = schemas.pack_records(rows, buf.types, buf.packed)
+    return buf.index, times, arr.tobytes(), buf.packed.itemsize
 
 
 def _text(value) -> str:

@@ -78,8 +78,8 @@ class McapSink:
     def batch(self, streams: list, scene_times: list, scene_poses: list) -> int:
         """Write packed messages of several channels and scene poses, merged in time order.
 
-        ``streams``: (channel index, times int64 (n,), packed bytes, message size).
-        Returns the number of messages written.
+        ``streams``: (channel index, times int64 (n,), packed bytes, message size), or with size
+        None a list of n messages. Returns the number of messages written.
         """
         parts = [np.asarray(t, dtype=np.int64) for _, t, _, _ in streams]
         if scene_times:
@@ -98,7 +98,7 @@ class McapSink:
             w, i, t = which[j], index[j], times[j]
             if w < n_streams:
                 log, data, size = logs[w]
-                log(data[i * size:(i + 1) * size], t, None)
+                log(data[i] if size is None else data[i * size:(i + 1) * size], t, None)
             else:
                 written += self._scene_message(t, scene_poses[i])
             written += 1

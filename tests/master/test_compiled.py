@@ -213,11 +213,12 @@ def test_an_error_in_pass_3_is_not_observed_on_either_engine():
                 v = ctypes.cast(values, ctypes.POINTER(ctypes.c_double))
                 return 3 if any(v[i] != v[i] for i in range(n)) else status
             self._picky = proto(set_real)
-            self._set_real = self._picky
+            self._set_f64 = self._groups["input"][0].fn = self._picky
 
         def compiled(self):
             form = super().compiled()
-            form.state.set_fn = ctypes.cast(self._picky, ctypes.c_void_p).value
+            inputs = form.keep[0]           # the input groups' table: one Float64 group
+            inputs[0].fn = ctypes.cast(self._picky, ctypes.c_void_p).value
             return form
 
     def make():
