@@ -1,39 +1,45 @@
-"""The co-simulation against the bare plant, the recording, and memory.
+"""The co-simulation against the bare plant in C, the recording, and memory.
 
 Measured side by side in one process (interleaved repetitions, so drift of a
 shared machine hits all alike), per simulated second:
 
-* bare: ``mj_step`` of the Quattro model with its servo driven at a constant
-  consistent command, nothing around it (benchmarks.bench_plant's loop);
-* cosim without recording: master + plant participant + measurement +
-  reference + controller FMU (the paper's Simulation 1, legs {1,3});
+* bare C: the plant FMU's own model stepped by ``mj_step`` in a C loop with its
+  drives at a constant consistent command, from the FMU's start state
+  (benchmarks/bare_plant/bare_plant.c, benchmarks._bare_c), the physical limit
+  every ratio is taken against;
+* bare: the same model's ``mj_step`` called from Python (the ratios against it
+  are kept as ``..._ratio_python_bare_<step>``);
+* cosim without recording: master + plant FMU + measurement FMU + reference +
+  controller FMU (the paper's Simulation 1, legs {1,3});
 * cosim with full recording: the same, every signal to MCAP plus the scene;
 * at 0.5 ms also the full recording on the Python engine (``engine="python"``);
 
 at plant timestep 0.5 ms and 1 ms, controller period 1 ms, on the engine the
 run chooses (``cosim_<run>_engine_<step>`` says which). Building the system
-(compiling the model, extracting the FMU) is done before each timed run and
+(the FMU instances, the reference table) is done before each timed run and
 reported apart as ``cosim_setup_s``. The ratios (``cosim_<run>_ratio_<step>``)
-are per simulated second: the run's stepping, without its start and stop
-(initialising the FMU, opening the log and forking its writer, closing it:
-``cosim_<run>_start_stop_s_<step>``, a fixed cost per run); the ratio of the
-whole run is beside them (``..._ratio_whole_run_<step>``). Memory: peak RSS of
-a 10 s and a 120 s recorded run, each in a fresh process.
+are per simulated second, against the C loop of the same repetition: the
+run's stepping, without its start and stop (initialising the FMUs, opening the
+log and forking its writer, closing it: ``cosim_<run>_start_stop_s_<step>``, a
+fixed cost per run); the ratio of the whole run is beside them
+(``..._ratio_whole_run_<step>``). Memory: peak RSS of a 10 s and a 120 s
+recorded run, each in a fresh process.
 """
 from __future__ import annotations
 
 import json
-import os
-import time
+import shutil
 import subprocess
+import time
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks import _bare_c
 from benchmarks._timing import interleaved, summary
-from benchmarks.bench_plant import _bare
+from benchmarks.bench_plant import bare_plant
 from cosim import scenario, simulation
 
 _SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "sim1_legs13.toml"
@@ -82,7 +88,8 @@ def _rss_child(duration_s: float, out: Path) -> float:
 
 def run(quick: bool = False) -> dict:
     from cosim.models import ensure_fmu
-    ensure_fmu("quattro_vs", 2, quiet=True)
+    for model in ("quattro_mujoco", "leg_directions", "quattro_vs"):      # built before any timing
+        ensure_fmu(model, 2, quiet=True)
     reps = 3 if quick else 7
     sim_s = 1.0 if quick else 2.0
     out: dict = {}
@@ -91,31 +98,47 @@ def run(quick: bool = False) -> dict:
         tag = f"{timestep * 1e3:g}ms"
         s = scenario.load(_SCENARIO, [f"duration={sim_s}", f"plant_timestep={timestep}"])
         stats: dict = {}
-        runs = {
-            "bare": _bare(timestep, sim_s),
+        c_times: list = []
+        nstep = int(round(sim_s / timestep))
+        plant, ctrl = bare_plant(tmp / f"model_{tag}", {"timestep": timestep})
+        runs = {}
+        try:
+            runs["bare_c"] = _bare_c.runner(plant, nstep, ctrl, c_times)
+        except _bare_c.BareCUnavailable as exc:
+            out["cosim_bare_c_note"] = f"{exc}: ratios against the Python loop"
+        runs.update({
+            "bare": _bare_c.python_runner(plant, nstep, ctrl)[0],
             "norecord": _cosim(s, False, tmp / "n.mcap", stats, "norecord"),
             "full": _cosim(s, True, tmp / f"full_{tag}.mcap", stats, "full"),
-        }
+        })
         if timestep == 0.0005:    # the same on the Python loop, to show what the compiled engine buys
             runs["full_python"] = _cosim(s, True, tmp / "p.mcap", stats, "full_python", engine="python")
         times = interleaved(runs, reps)
+        # the C program times its own loop (its process start and model loading are not the plant's)
+        limit = c_times if c_times else times["bare"]
+        if c_times:
+            out[f"cosim_bare_c_s_per_sim_s_{tag}"], out[f"cosim_bare_c_s_per_sim_s_{tag}_spread"] = \
+                summary(c_times, 1 / sim_s)
+            out[f"cosim_bare_python_over_c_{tag}"] = float(np.median([a / b for a, b in zip(times["bare"], c_times)]))
         out[f"cosim_setup_s_{tag}"] = float(np.median(stats["setup_s"]))
         bare, bare_spread = summary(times["bare"], 1 / sim_s)
         norec, _ = summary(stats["norecord"], 1 / sim_s)
         full, full_spread = summary(stats["full"], 1 / sim_s)
-        # the bare plant timed beside the co-simulation (bench_plant times it beside the participant)
+        # mj_step from Python, timed beside the co-simulation
         out[f"cosim_bare_s_per_sim_s_{tag}"] = bare
         out[f"cosim_bare_s_per_sim_s_{tag}_spread"] = bare_spread
         out[f"cosim_norecord_s_per_sim_s_{tag}"] = norec
         out[f"cosim_full_s_per_sim_s_{tag}"] = full
         out[f"cosim_full_s_per_sim_s_{tag}_spread"] = full_spread
-        # per simulated second: the stepping of a run against the bare plant of the same repetition;
-        # the whole run (start and stop included) beside it
-        for name in [n for n in runs if n != "bare"]:
-            stepping = [a / b for a, b in zip(stats[name], times["bare"])]
-            whole = [a / b for a, b in zip(times[name], times["bare"])]
+        # per simulated second: the stepping of a run against the C loop of the same repetition;
+        # the whole run (start and stop included) beside it, and the stepping against the Python loop
+        for name in [n for n in runs if n not in ("bare", "bare_c")]:
+            stepping = [a / b for a, b in zip(stats[name], limit)]
+            whole = [a / b for a, b in zip(times[name], limit)]
             out[f"cosim_{name}_ratio_{tag}"] = float(np.median(stepping))
             out[f"cosim_{name}_ratio_whole_run_{tag}"] = float(np.median(whole))
+            out[f"cosim_{name}_ratio_python_bare_{tag}"] = float(np.median(
+                [a / b for a, b in zip(stats[name], times["bare"])]))
             out[f"cosim_{name}_start_stop_s_{tag}"] = float(np.median(stats[name + "_fixed"]))
             out[f"cosim_{name}_engine_{tag}"] = stats["engine_" + name]
         out[f"real_time_factor_full_{tag}"] = 1.0 / full
@@ -125,15 +148,14 @@ def run(quick: bool = False) -> dict:
         out[f"record_messages_per_sim_s_{tag}"] = log / sim_s
         out[f"record_messages_per_wall_s_{tag}"] = log / (full * sim_s)
     out["bare_plant_s_per_sim_s"] = out["cosim_bare_s_per_sim_s_0.5ms"]
-    for key in ("cosim_norecord_ratio", "cosim_full_ratio", "real_time_factor_full", "record_bytes_per_sim_s"):
+    for key in ("cosim_norecord_ratio", "cosim_full_ratio", "cosim_full_ratio_python_bare", "real_time_factor_full",
+                "record_bytes_per_sim_s"):
         out[key] = out[f"{key}_0.5ms"]
     out["peak_rss_10s_mb"] = _rss_child(10.0, tmp / "rss10.mcap")
     out["peak_rss_120s_mb"] = _rss_child(30.0 if quick else 120.0, tmp / "rss120.mcap")
     if quick:
         out["peak_rss_120s_mb_note"] = "quick mode: a 30 s run stands in for the 120 s one"
-    for f in tmp.iterdir():
-        f.unlink()
-    os.rmdir(tmp)
+    shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 
