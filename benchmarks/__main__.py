@@ -9,7 +9,7 @@ import platform
 import sys
 import time
 
-MODULES = ["bench_plant", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis", "bench_sweep"]
+MODULES = ["bench_plant", "bench_fidelity", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis", "bench_sweep"]
 
 
 def machine() -> dict:
