@@ -173,10 +173,6 @@ class FMUPlant:
         ctrl[self.act_vel] = rates
         return ctrl
 
-    @property
-    def nstep_per_sim_s(self) -> int:
-        return int(round(1.0 / self.timestep_s))
-
 
 def fmu_plant(directory, settings=None, start=(0.0, 0.0, -0.85), fmi_version: int = 2,
               participant=None) -> FMUPlant:
