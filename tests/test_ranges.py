@@ -1,0 +1,39 @@
+"""cosim.ranges: every number's valid range, refused in one line in the user's units with plain numbers."""
+import math
+
+import numpy as np
+import pytest
+
+from cosim import ranges
+from cosim.errors import InputError, ScenarioError
+
+
+def test_plain_numbers_never_show_numpy_types():
+    assert ranges.plain(np.float64(999999.9999999999)) == "1e+06"
+    assert ranges.plain(np.float32(0.5)) == "0.5"
+    assert ranges.plain(float("nan")) == "NaN" and ranges.plain(-math.inf) == "-infinity"
+
+
+def test_angles_are_refused_in_degrees():
+    with pytest.raises(InputError) as caught:
+        ranges.NOISE_ANGLE.check(math.radians(1e6), "noise.angle_deg", error=ScenarioError)
+    assert type(caught.value) is ScenarioError
+    assert str(caught.value) == "noise.angle_deg must be from 0 to 10 deg, got 1e+06 deg"
+    assert ranges.CONE_HALF_ANGLE.check(math.radians(10.0)) == pytest.approx(math.radians(10.0))
+    for bad in (0.0, math.radians(90.0), -1e-3):
+        with pytest.raises(InputError, match="cone half-angle phi must be above 0 and at most 10 deg"):
+            ranges.CONE_HALF_ANGLE.check(bad)
+
+
+@pytest.mark.parametrize("value", [True, "1", None, [1.0], float("inf"), float("nan")])
+def test_what_is_not_a_finite_number_is_refused(value):
+    with pytest.raises(InputError, match="gain lambda must be"):
+        ranges.GAIN.check(value)
+
+
+def test_open_and_closed_bounds():
+    assert ranges.BAND.contains(0.5) and not ranges.BAND.contains(1.0) and not ranges.BAND.contains(0.0)
+    assert ranges.PERIOD.contains(10.0) and not ranges.PERIOD.contains(10.000001)
+    assert ranges.latency(0.0, 0.001) == 0.0
+    with pytest.raises(InputError, match="latency must be at least 0 and below 0.001 s, got 0.001 s"):
+        ranges.latency(0.001, 0.001)
