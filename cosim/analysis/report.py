@@ -339,7 +339,9 @@ def analyze_log(path, outdir=None, *, pdf: bool = False, figures: bool = True,
     figures : bool
         Write the figures (PNG + CSV data); False writes only the report.
     phi_deg : float, optional
-        Cone half-angle for eq. 21 (deg).
+        Cone half-angle for eq. 21 (deg), above 0 and at most 10.
+
+    The output directory is checked (made) before the log is analysed.
 
     Returns
     -------
@@ -349,11 +351,17 @@ def analyze_log(path, outdir=None, *, pdf: bool = False, figures: bool = True,
 
     from cosim.analysis.rundata import load_run
     from cosim.jsonable import to_jsonable
+    from cosim.outputs import output_dir
+    from cosim.ranges import CONE_HALF_ANGLE
     path = Path(path)
+    if phi_deg is not None:
+        CONE_HALF_ANGLE.check(math.radians(phi_deg))
+    out = Path(outdir) if outdir is not None else path.with_name(path.stem + "_analysis")
+    if path.is_file():          # else load_run says what is wrong with the log, and no directory is made
+        out = output_dir(out)
     data = load_run(path)
     report = analyze_run(data, phi_deg=phi_deg)
-    out = Path(outdir) if outdir is not None else path.with_name(path.stem + "_analysis")
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(out)
     written: list[Path] = []
     figure_list = []
     if figures:

@@ -54,7 +54,7 @@ def reproduce(outdir, *, seeds: int = 12, bias_duration_s: float = 3.0, figures:
     ----------
     outdir : path-like
     seeds : int
-        Runs with a constant (bias) measurement error per leg set of Simulation 2.
+        Runs with a constant (bias) measurement error per leg set of Simulation 2 (1 to 1000).
     bias_duration_s : float
         Duration of each bias run (s); the loop settles in about 1 s.
     progress : callable(str), optional
@@ -68,8 +68,12 @@ def reproduce(outdir, *, seeds: int = 12, bias_duration_s: float = 3.0, figures:
     from cosim.analysis.maps import accuracy_map
     from cosim.analysis.report import analyze_log
 
-    out = Path(outdir)
-    (out / "logs").mkdir(parents=True, exist_ok=True)
+    from cosim.errors import InputError
+    from cosim.outputs import output_dir
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= 1000:
+        raise InputError(f"seeds must be a whole number of runs from 1 to 1000, got {seeds!r}")
+    out = output_dir(outdir)
+    output_dir(out / "logs")
     say = progress or (lambda text: None)
     runs = {}
     for name in RUNS:

@@ -136,12 +136,9 @@ def _accuracy_map(args) -> int:
 
     from cosim.analysis import figures
     from cosim.analysis.maps import accuracy_map
+    from cosim.outputs import output_dir
+    out = output_dir(args.output)
     amap = accuracy_map("all" if args.all else args.legs, args.z, math.radians(args.phi_deg), args.grid, args.extent)
-    out = Path(args.output)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output directory {out}: {exc.strerror}") from None
     tag = "all" if args.all else "legs" + "".join(map(str, args.legs))
     stem = out / f"accuracy_map_{tag}_z{1e3 * args.z:.0f}mm"
     files = figures.accuracy_map_figure(amap, stem, pdf=args.pdf)

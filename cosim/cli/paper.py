@@ -1,6 +1,7 @@
 """``cosim paper``: reproduce the paper's section V and write the comparison."""
 from __future__ import annotations
 
+import argparse
 import sys
 
 from cosim.cli._common import add_json, print_json
@@ -12,18 +13,22 @@ def register(subparsers) -> None:
                                           "logs, draw figure 4, and write reproduction.md: the paper's numbers "
                                           "beside the project's, with the reason for every difference.")
     p.add_argument("-o", "--output", default="paper", help="output folder (default: ./paper)")
-    p.add_argument("--seeds", type=int, default=12,
-                   help="runs with a constant measurement error per leg set of Simulation 2 (default 12)")
+    p.add_argument("--seeds", type=_whole, default=12,
+                   help="runs with a constant measurement error per leg set of Simulation 2, 1 to 1000 (default 12)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     add_json(p)
     p.set_defaults(handler=_paper)
 
 
+def _whole(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
 def _paper(args) -> int:
     from cosim.analysis.reproduction import reproduce
-    from cosim.errors import InputError
-    if args.seeds < 1:
-        raise InputError(f"--seeds must be at least 1, got {args.seeds}")
     talk = (lambda text: print(f"  {text}", file=sys.stderr)) if not args.json else None
     result = reproduce(args.output, seeds=args.seeds, figures=not args.no_figures, progress=talk)
     if args.json:

@@ -49,6 +49,9 @@ def _export(args: argparse.Namespace) -> int:
     from cosim.plant import QuattroPlant          # mujoco loads only for this verb
     from cosim.plant.participant import DEFAULT_START
 
+    from cosim.outputs import output_file
+    if args.output != "-":
+        output_file(args.output, "MJCF file")
     start = tuple(args.start) if args.start is not None else DEFAULT_START
     plant = QuattroPlant(start, params=_parse_params(args.params))
     xml = plant.mjcf()

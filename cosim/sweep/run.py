@@ -49,7 +49,7 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     ----------
     sweep : cosim.sweep.spec.Sweep
     outdir : path, optional
-        Default ``sweeps/<sweep name>``.
+        Default ``sweeps/<sweep name>``; made (or refused with an InputError) before anything runs.
     workers : int, optional
         Worker processes of the embedded LocalCluster (default: one per core).
     scheduler : str, optional
@@ -66,8 +66,8 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     still writes the table and the report, with the unrun points' stop reason
     ``interrupted: not run``; ``interrupted`` is then set in the result.
     """
-    outdir = Path(outdir) if outdir is not None else default_output(sweep)
-    outdir.mkdir(parents=True, exist_ok=True)
+    from cosim.outputs import output_dir
+    outdir = output_dir(outdir if outdir is not None else default_output(sweep))
     _ensure_fmus(sweep)
     run = run_points(sweep.points, log_dir=outdir / "logs" if logs else None, workers=workers, scheduler=scheduler,
                      client=client, progress=progress, band=band)
