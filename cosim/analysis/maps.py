@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import InputError
-from cosim.kinematics import ALL_LEG_SETS, DEFAULT_GEOMETRY, max_position_error, parse_legs, reach_margin
+from cosim.kinematics import (ALL_LEG_SETS, DEFAULT_GEOMETRY, lowest_reach_z, max_position_error, parse_legs,
+                              reach_margin)
+from cosim.ranges import CONE_HALF_ANGLE, plain
 
 
 @dataclass(frozen=True)
@@ -90,10 +92,30 @@ class AccuracyMap:
 
 #: reach margin (1 - |gamma| / R of every leg) below which a point counts as unreachable
 _MARGIN = 1e-9
+#: most points along each axis of a map (2001 x 2001 takes about a minute per leg set)
+MAX_GRID = 2001
 
 
 def _inside(P, geometry):
-    return np.all(reach_margin(P, geometry) > _MARGIN, axis=-1)
+    return np.all(reach_margin(P, geometry) > _MARGIN, axis=-1) & (P[..., 2] < 0.0)
+
+
+def check_plane(z: float, geometry=DEFAULT_GEOMETRY) -> float:
+    """The height of a map's plane (m), validated: finite, below the base plane, not below the workspace."""
+    lowest = lowest_reach_z(geometry)
+    valid = f"the platform works from z = {lowest:.3f} m up to (not including) the base plane z = 0 m"
+    try:
+        z = float(z)
+    except (TypeError, ValueError):
+        raise InputError(f"the plane's height z must be a number in m, got {z!r}") from None
+    if not math.isfinite(z):
+        raise InputError(f"the plane's height z must be a finite number in m, got {plain(z)}; {valid}")
+    if z >= 0.0:
+        raise InputError(f"no platform position at z = {plain(z)} m is reachable: it is not below the base; {valid}")
+    if z <= lowest:
+        raise InputError(f"no platform position at z = {plain(z)} m is reachable: it is below the lowest reach; "
+                         f"{valid}")
+    return z
 
 
 def reach_extent(z: float, geometry=DEFAULT_GEOMETRY, resolution: float = 0.005) -> float:
@@ -101,14 +123,14 @@ def reach_extent(z: float, geometry=DEFAULT_GEOMETRY, resolution: float = 0.005)
 
     Raises InputError when no point of the plane is reachable.
     """
+    z = check_plane(z, geometry)
     r_max = geometry.l1 + geometry.l2 + geometry.r_A          # nothing is reachable beyond this radius
     x = np.arange(-r_max, r_max + resolution, resolution)
     X, Y = np.meshgrid(x, x)
     ok = _inside(np.stack([X, Y, np.full_like(X, z)], axis=-1), geometry)
-    if not ok.any():
-        raise InputError(f"no platform position at z = {z} m is reachable; the workspace spans roughly "
-                         f"z = -{geometry.l1 + geometry.l2:.2f} to {geometry.l2 - geometry.l1:.2f} m below "
-                         "the base")
+    if not ok.any():       # only within a grid step of the lowest point
+        raise InputError(f"no platform position at z = {plain(z)} m is reachable on a {1e3 * resolution:g} mm "
+                         f"grid; the lowest reachable height is z = {lowest_reach_z(geometry):.3f} m")
     half = max(np.abs(X[ok]).max(), np.abs(Y[ok]).max()) + resolution
     return math.ceil(half / 0.01) * 0.01
 
@@ -122,13 +144,16 @@ def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: 
     leg_sets : leg set, list of leg sets, or "all"
         ``(1, 2)``, ``[(1, 2), (1, 3)]`` or ``"all"`` (the 11 sets).
     z : float
-        Height of the plane (m, base frame; negative below the base).
+        Height of the plane (m, base frame), below the base and above the
+        lowest reach (:func:`check_plane`).
     phi_rad : float
-        Cone half-angle of each observed direction's error (rad).
+        Cone half-angle of each observed direction's error (rad), in (0, 10]
+        degrees (cosim.ranges.CONE_HALF_ANGLE).
     grid : int
-        Points along each axis (>= 2).
+        Points along each axis, 2 to 2001.
     extent : float, optional
-        Half-width of the square (m); default :func:`reach_extent`.
+        Half-width of the square (m), up to l1 + l2 + r_A (nothing is
+        reachable beyond); default :func:`reach_extent`.
 
     Returns
     -------
@@ -140,13 +165,26 @@ def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: 
         sets = tuple(parse_legs(s) for s in leg_sets)
     else:
         sets = (parse_legs(leg_sets),)
-    if int(grid) != grid or grid < 2:
-        raise InputError(f"grid must be a whole number of points >= 2, got {grid!r}")
-    if not (math.isfinite(phi_rad) and 0 < phi_rad < math.pi / 2):
-        raise InputError(f"phi must be in (0, 90) degrees, got {math.degrees(phi_rad)!r}")
-    half = reach_extent(z, geometry) if extent is None else float(extent)
-    if not (math.isfinite(half) and half > 0):
-        raise InputError(f"extent must be a positive half-width in m, got {extent!r}")
+    try:
+        whole = not isinstance(grid, bool) and int(grid) == grid
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not (whole and 2 <= grid <= MAX_GRID):
+        raise InputError(f"grid must be a whole number of points from 2 to {MAX_GRID}, got {grid!r}")
+    grid = int(grid)
+    phi_rad = CONE_HALF_ANGLE.check(phi_rad)
+    z = check_plane(z, geometry)
+    r_max = geometry.l1 + geometry.l2 + geometry.r_A
+    if extent is None:
+        half = reach_extent(z, geometry)
+    else:
+        try:
+            half = float(extent)
+        except (TypeError, ValueError):
+            raise InputError(f"extent must be a half-width in m, got {extent!r}") from None
+        if not (math.isfinite(half) and 0 < half <= r_max):
+            raise InputError(f"extent must be a half-width above 0 and at most {r_max:g} m (nothing is reachable "
+                             f"beyond), got {plain(half)} m")
     x = np.linspace(-half, half, int(grid))
     X, Y = np.meshgrid(x, x)
     P = np.stack([X, Y, np.full_like(X, z)], axis=-1)

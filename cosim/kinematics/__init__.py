@@ -11,8 +11,8 @@ from cosim.kinematics.hidden import (DEFAULT_TOL_M, HiddenSolutions, circle_cent
                                      hidden_angles, hidden_forward_kinematics, mode_indicator)
 from cosim.kinematics.jacobians import (error_matrices, first_order, interaction_matrices, skew, stack,
                                         stacked_interaction_matrix)
-from cosim.kinematics.quattro import (arm_vectors, forward_kinematics, inverse_kinematics, leg_directions,
-                                      leg_points, reach_margin, reachable)
+from cosim.kinematics.quattro import (arm_vectors, check_position, forward_kinematics, inverse_kinematics,
+                                      leg_directions, leg_points, lowest_reach_z, reach_margin, reachable)
 from cosim.kinematics.singularity import measures, sigma_min, type1_measure, type2_measure
 
 __all__ = [name for name in dir() if not name.startswith("_")]

@@ -36,6 +36,7 @@ import numpy as np
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, parse_legs
 from cosim.kinematics.jacobians import interaction_matrices, stack
 from cosim.kinematics.quattro import inverse_kinematics, leg_directions
+from cosim.ranges import CONE_HALF_ANGLE
 
 _MAX_ITER = 50
 _REL_TOL = 1e-10
@@ -188,7 +189,9 @@ def max_position_error(P, legs, phi_rad: float, geometry: Geometry = DEFAULT_GEO
     legs : str or iterable of int
         Observed legs.
     phi_rad : float
-        Half-angle of the cone each observed direction may lie in (rad).
+        Half-angle of the cone each observed direction may lie in (rad), in
+        (0, 10] degrees (cosim.ranges.CONE_HALF_ANGLE: eq. 21 is a first-order
+        bound for small errors); outside it an InputError.
     strict : bool
         If False, unreachable positions give NaN instead of raising.
 
@@ -198,6 +201,7 @@ def max_position_error(P, legs, phi_rad: float, geometry: Geometry = DEFAULT_GEO
         Maximal |dp| (m).
     """
     legs = parse_legs(legs)
+    phi_rad = CONE_HALF_ANGLE.check(phi_rad)
     P = np.asarray(P, dtype=float)
     q = inverse_kinematics(P, geometry, strict=strict)
     ok = np.all(np.isfinite(q), axis=-1)

@@ -32,6 +32,7 @@ import numpy as np
 
 from cosim.errors import InputError, UnreachablePoseError
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry
+from cosim.ranges import plain
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -51,29 +52,74 @@ def _as_angles(q) -> np.ndarray:
 
 
 def _ik_terms(P: np.ndarray, g: Geometry):
-    """alpha, beta, gamma of eq. (5) for every leg, each (..., 4)."""
-    x = P @ g.e.T + (g.r_C - g.r_A)      # radial coordinate of C_i - A_i
-    y = P @ g.y.T                        # along the motor axis
-    z = P[..., 2:3] * np.ones(4)
-    alpha = -2.0 * g.l1 * x
-    beta = -2.0 * g.l1 * z
-    gamma = x * x + y * y + z * z + g.l1 ** 2 - g.l2 ** 2
+    """alpha, beta, gamma of eq. (5) for every leg, each (..., 4).
+
+    Positions far outside the workspace (1e308 m) overflow to inf or NaN here
+    without a warning; every caller treats a non-finite term as out of reach.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = P @ g.e.T + (g.r_C - g.r_A)      # radial coordinate of C_i - A_i
+        y = P @ g.y.T                        # along the motor axis
+        z = P[..., 2:3] * np.ones(4)
+        alpha = -2.0 * g.l1 * x
+        beta = -2.0 * g.l1 * z
+        gamma = x * x + y * y + z * z + g.l1 ** 2 - g.l2 ** 2
     return alpha, beta, gamma
+
+
+def _coords(p) -> str:
+    """A position for a message: millimetre decimals in metres, plain numbers when huge."""
+    return "(" + ", ".join(f"{c:.4f}" if abs(c) < 1e4 else plain(c) for c in p) + ")"
 
 
 def reach_margin(P, geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
     """How far inside each leg's reach a position is: 1 - |gamma| / R, shape (..., 4).
 
     Positive inside, zero on the boundary (a Type 1 configuration of the
-    Quattro, arm and rod aligned in the leg's plane), negative out of reach.
+    Quattro, arm and rod aligned in the leg's plane), negative out of reach
+    (NaN for positions so far away that the arithmetic overflows). This is
+    the legs' reach only; :func:`reachable` also asks for z < 0.
     """
     alpha, beta, gamma = _ik_terms(_as_positions(P), geometry)
-    return 1.0 - np.abs(gamma) / np.hypot(alpha, beta)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return 1.0 - np.abs(gamma) / np.hypot(alpha, beta)
 
 
 def reachable(P, geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
-    """Boolean mask (...,): every leg reaches P."""
-    return np.all(reach_margin(P, geometry) >= 0.0, axis=-1)
+    """Boolean mask (...,): P is below the base plane (z < 0) and every leg reaches it.
+
+    The leg equations are symmetric about the base plane, but the platform
+    hangs below the base: a mirror image above it is no pose of the robot.
+    """
+    P = _as_positions(P)
+    return np.all(reach_margin(P, geometry) >= 0.0, axis=-1) & (P[..., 2] < 0.0)
+
+
+def lowest_reach_z(geometry: Geometry = DEFAULT_GEOMETRY) -> float:
+    """The lowest platform height the Quattro reaches (m): on the z axis, every arm aligned with its rod.
+
+    There |C_i - A_i| = l1 + l2 with the radial offset r_C - r_A, for every leg alike.
+    """
+    return -float(np.sqrt((geometry.l1 + geometry.l2) ** 2 - (geometry.r_A - geometry.r_C) ** 2))
+
+
+def check_position(P, what: str = "platform position", geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
+    """A platform position given by a user, validated: shape (3,), m, base frame.
+
+    Three finite coordinates, below the base plane (z < 0), in reach of every
+    leg; anything else is an InputError (UnreachablePoseError when out of
+    reach) naming the position and what would be valid.
+    """
+    try:
+        p = np.asarray(P, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be three numbers (x, y, z) in m, got {P!r}") from None
+    if p.shape != (3,):
+        raise InputError(f"{what} must be three numbers (x, y, z) in m, got {len(p.ravel())}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{what} must be three finite numbers (x, y, z) in m, got {_coords(p)} m")
+    inverse_kinematics(p, geometry)          # below the base, in reach: else UnreachablePoseError
+    return p
 
 
 def inverse_kinematics(P, geometry: Geometry = DEFAULT_GEOMETRY, *, strict: bool = True) -> np.ndarray:
@@ -85,8 +131,9 @@ def inverse_kinematics(P, geometry: Geometry = DEFAULT_GEOMETRY, *, strict: bool
         Platform positions (m, base frame).
     geometry : Geometry
     strict : bool
-        If True, an unreachable position raises UnreachablePoseError naming the
-        first such position and leg; if False, unreachable legs give NaN.
+        If True, an unreachable position (out of a leg's reach, or not below
+        the base plane, z >= 0) raises UnreachablePoseError naming the first
+        such position and leg; if False, its angles are NaN.
 
     Returns
     -------
@@ -95,22 +142,31 @@ def inverse_kinematics(P, geometry: Geometry = DEFAULT_GEOMETRY, *, strict: bool
     """
     P = _as_positions(P)
     alpha, beta, gamma = _ik_terms(P, geometry)
-    R2 = alpha * alpha + beta * beta
-    D = R2 - gamma * gamma
-    bad = ~(D >= 0.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        R2 = alpha * alpha + beta * beta
+        D = R2 - gamma * gamma
+    above = ~(P[..., 2] < 0.0)                           # also NaN
+    bad = ~(D >= 0.0) | above[..., None]
     if strict and np.any(bad):
         where = np.argwhere(bad)[0]
         pose, leg = tuple(where[:-1]), int(where[-1])
         p = P[pose] if P.ndim > 1 else P
+        if not np.all(np.isfinite(p)):
+            raise UnreachablePoseError(f"platform position {_coords(p)} m is not three finite numbers")
+        if above[pose]:
+            raise UnreachablePoseError(
+                f"platform position {_coords(p)} m is not below the base: the platform works below the "
+                f"base plane, z from {lowest_reach_z(geometry):.3f} m up to (not including) 0 m")
         raise UnreachablePoseError(
-            f"platform position ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m is out of reach of leg {leg + 1}: "
+            f"platform position {_coords(p)} m is out of reach of leg {leg + 1}: "
             f"no arm angle puts its rod (l2 = {geometry.l2} m) between arm and platform")
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         root = np.sqrt(D)
-    sign = np.where(beta >= 0.0, 1.0, -1.0)
-    cos_q = -gamma * alpha + sign * beta * root        # the root with the larger cos q
-    sin_q = -gamma * beta - sign * alpha * root
-    return np.arctan2(sin_q, cos_q)                    # R^2 > 0 scales both alike
+        sign = np.where(beta >= 0.0, 1.0, -1.0)
+        cos_q = -gamma * alpha + sign * beta * root        # the root with the larger cos q
+        sin_q = -gamma * beta - sign * alpha * root
+        q = np.arctan2(sin_q, cos_q)                       # R^2 > 0 scales both alike
+    return np.where(bad, np.nan, q)
 
 
 def arm_vectors(q, geometry: Geometry = DEFAULT_GEOMETRY):

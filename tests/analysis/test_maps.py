@@ -7,7 +7,7 @@ import pytest
 from cosim.analysis.maps import accuracy_map, reach_extent
 from cosim.cli import main
 from cosim.errors import InputError
-from cosim.kinematics import ALL_LEG_SETS, max_position_error, reach_margin, reachable
+from cosim.kinematics import ALL_LEG_SETS, lowest_reach_z, max_position_error, reach_margin, reachable
 
 PHI = np.radians(0.01)
 
@@ -67,3 +67,34 @@ def test_bad_requests_are_input_errors(tmp_path, capsys):
     assert exit_.value.code == 2
     assert main(["accuracy-map", "--legs", "1,2", "--z", "-3", "-o", str(tmp_path)]) == 2
     assert "no platform position" in capsys.readouterr().err
+
+
+def test_a_plane_outside_the_workspace_says_where_the_workspace_is(tmp_path, capsys):
+    lowest = lowest_reach_z()
+    for z in (5.0, 0.0):
+        with pytest.raises(InputError, match=rf"z = {z:g} m is reachable: it is not below the base; the platform "
+                                             rf"works from z = {lowest:.3f} m up to \(not including\) the base"):
+            accuracy_map((1, 2), z)
+    with pytest.raises(InputError, match=rf"z = -1.2 m is reachable: it is below the lowest reach"):
+        reach_extent(-1.2)
+    assert reach_extent(lowest + 0.01) > 0            # just above the lowest point: a small disc
+    assert main(["accuracy-map", "--legs", "1,2", "--z", "5", "-o", str(tmp_path), "--grid", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "not below the base" in err and "0.44" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"phi_rad": np.radians(90.0)}, "cone half-angle phi must be above 0 and at most 10 deg, got 90 deg"),
+    ({"grid": 10 ** 6}, "grid must be a whole number of points from 2 to 2001"),
+    ({"extent": 1e9}, r"extent must be a half-width above 0 and at most 1.501 m"),
+])
+def test_every_map_parameter_has_a_range(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        accuracy_map((1, 2), -0.85, **{"grid": 5, **kwargs})
+
+
+def test_an_output_directory_that_cannot_be_made_is_refused_before_the_map(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["accuracy-map", "--legs", "1,2", "-o", str(blocker)]) == 2
+    assert "is an existing file; give a directory" in capsys.readouterr().err

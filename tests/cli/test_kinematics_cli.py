@@ -48,9 +48,16 @@ def test_accuracy_json():
     (["ik", "nan", "0", "-0.7"], "not a finite number"),
     (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "-1"], "must be positive"),
     (["ik", "0", "0"], "required"),
+    (["ik", "1e308", "0", "-0.7"], "platform position (1e+308, 0.0000, -0.7000) m is out of reach of leg 1"),
+    (["ik", "0", "0", "0.5"], "(0.0000, 0.0000, 0.5000) m is not below the base"),
+    (["modes", "0", "0", "0.5", "--legs", "1,2"], "is not below the base"),
+    (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "1e6"],
+     "cone half-angle phi must be above 0 and at most 10 deg, got 1e+06 deg"),
+    (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "90"], "at most 10 deg, got 90 deg"),
 ])
 def test_bad_input_is_one_line_and_status_2(args, message):
     r = cosim(*args)
     assert r.returncode == 2
     assert message in r.stderr and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert "Warning" not in r.stderr and len(r.stderr) < 300      # no overflow warnings, no 309-digit number
     assert r.stdout == ""

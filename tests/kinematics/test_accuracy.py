@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from cosim.errors import InputError
 from cosim.kinematics import (ALL_LEG_SETS, hidden_forward_kinematics, interaction_matrices,
                               leg_directions, leg_index, max_position_error, stack, worst_direction_gain)
 from tests.conftest import sample_workspace
@@ -123,3 +124,11 @@ def test_paper_simulation2_goal_ranks_13_over_12():
     P = [0.0, -0.3, -0.85]
     e12, e13, e1234 = (max_position_error(P, legs, PHI) for legs in [(1, 2), (1, 3), (1, 2, 3, 4)])
     assert e13 < e12 and e1234 < e12
+
+
+@pytest.mark.parametrize("phi_deg", [0.0, -0.01, 90.0, 1e6, float("nan")])
+def test_the_cone_half_angle_is_a_small_positive_angle(phi_deg):
+    # sin(phi) of 1e6 degrees is negative: without the range, a "maximal error" below zero
+    with pytest.raises(InputError, match="cone half-angle phi must be above 0 and at most 10 deg"):
+        max_position_error([0.0, -0.3, -0.85], (1, 3), np.radians(phi_deg))
+    assert max_position_error([0.0, -0.3, -0.85], (1, 3), np.radians(10.0)) > 0

@@ -1,9 +1,11 @@
+import warnings
+
 import numpy as np
 import pytest
 
-from cosim.errors import UnreachablePoseError
-from cosim.kinematics import (DEFAULT_GEOMETRY as G, forward_kinematics, inverse_kinematics, leg_directions,
-                              leg_points, reachable)
+from cosim.errors import InputError, UnreachablePoseError
+from cosim.kinematics import (DEFAULT_GEOMETRY as G, check_position, forward_kinematics, inverse_kinematics,
+                              leg_directions, leg_points, lowest_reach_z, reachable)
 from tests.conftest import sample_workspace
 
 
@@ -61,3 +63,37 @@ def test_unreachable_pose_names_the_leg_and_the_pose():
 def test_fk_of_angles_no_assembly_can_have():
     with pytest.raises(UnreachablePoseError, match="no platform position"):
         forward_kinematics([2.036, 1.135, 2.117, 1.619])   # arms flung up, found by search
+
+
+def test_the_platform_works_below_the_base_plane():
+    # the leg equations are symmetric about z = 0: the mirror pose above the base solves them too
+    with pytest.raises(UnreachablePoseError, match=r"\(0.0000, 0.0000, 0.5000\) m is not below the base"):
+        inverse_kinematics([0.0, 0.0, 0.5])
+    assert reachable([[0.0, 0.0, -0.5], [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]]).tolist() == [True, False, False]
+    q = inverse_kinematics([[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]], strict=False)
+    assert np.all(np.isfinite(q[0])) and np.all(np.isnan(q[1]))
+
+
+def test_positions_far_away_are_refused_without_overflow_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(UnreachablePoseError, match=r"^platform position \(1e\+308, 0.0000, -0.7000\) m is out"):
+            inverse_kinematics([1e308, 0.0, -0.7])
+        assert not reachable([1e308, 1e308, -1e308])
+        assert np.all(np.isnan(inverse_kinematics([[1e200, 0.0, -0.7]], strict=False)))
+
+
+def test_check_position_takes_what_a_user_types():
+    np.testing.assert_array_equal(check_position([0.1, 0.04, -0.93]), [0.1, 0.04, -0.93])
+    for bad, message in (([0.0, 0.0], "three numbers"), ([0.0, float("nan"), -0.9], "three finite numbers"),
+                         ("x", "three numbers"), ([0.0, 0.0, 0.1], "not below the base"),
+                         ([0.0, 0.0, -1.5], "out of reach of leg 1")):
+        with pytest.raises(InputError, match=message):
+            check_position(bad)
+
+
+def test_the_lowest_reach_is_on_the_axis_with_every_arm_along_its_rod():
+    z = lowest_reach_z()
+    assert reachable([0.0, 0.0, z + 1e-9]) and not reachable([0.0, 0.0, z - 1e-9])
+    np.testing.assert_allclose(inverse_kinematics([0.0, 0.0, z + 1e-12]),
+                               np.arctan2(z, G.r_C - G.r_A) * np.ones(4), atol=1e-5)
