@@ -17,12 +17,14 @@ def _register_predict(subparsers) -> None:
                               description="Linear model of the sampled visual-servo loop (python-control): "
                                           "zero-order hold at the period, the latency, and the plant's velocity "
                                           "servo. Prints stability, spectral radius, damping and settling time.")
-    p.add_argument("--lambda", dest="lam", type=positive_float, default=5.0, help="gain (1/s), default 5")
-    p.add_argument("--period", type=positive_float, required=True, help="sample period (s)")
+    p.add_argument("--lambda", dest="lam", type=finite_float, default=5.0,
+                   help="gain (1/s), 0.001 to 1000; default 5")
+    p.add_argument("--period", type=finite_float, required=True, help="sample period (s), 1e-6 to 10")
     p.add_argument("--latency", type=finite_float, default=0.0, help="computation delay (s), 0 <= L < period")
     p.add_argument("--servo-time-constant", type=finite_float, default=None,
-                   help="velocity-servo time constant (s); default: the plant's measured value")
-    p.add_argument("--band", type=positive_float, default=0.02, help="settling band (fraction), default 0.02")
+                   help="velocity-servo time constant (s), 0 to 10; default: the plant's measured value")
+    p.add_argument("--band", type=finite_float, default=0.02,
+                   help="settling band as a fraction of the initial error, above 0 and below 1; default 0.02")
     add_json(p)
     p.set_defaults(handler=_predict)
 
@@ -30,7 +32,8 @@ def _register_predict(subparsers) -> None:
 def _predict(args) -> int:
     from cosim.sweep.model import predict, stability_limit
     p = predict(args.lam, args.period, args.latency, args.servo_time_constant, band=args.band)
-    limit = stability_limit(args.lam, args.latency / args.period, p.servo_time_constant_s)
+    search_s = 10.0
+    limit = stability_limit(p.lam, p.latency_s / p.period_s, p.servo_time_constant_s, high_s=search_s)
     if args.json:
         print_json({**p.as_json(), "stability_limit_period_s": limit})
         return 0
@@ -42,8 +45,9 @@ def _predict(args) -> int:
     print(f"settling time     {settle} (to {100 * p.band:g} % of the initial error)")
     if p.stable:
         print(f"overshoot         {100 * p.overshoot:.1f} % of the initial error")
-    print(f"stability limit   period < {1e3 * limit:.1f} ms at this latency fraction "
-          f"({100 * args.latency / args.period:.0f} % of the period)")
+    bound = (f"stable at every period up to {search_s:g} s" if limit >= search_s
+             else f"period < {1e3 * limit:.1f} ms")
+    print(f"stability limit   {bound} at this latency fraction ({100 * p.latency_s / p.period_s:.0f} % of the period)")
     return 0
 
 

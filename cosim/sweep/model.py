@@ -37,7 +37,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cosim.errors import InputError
+from cosim import ranges
+
+#: most samples of the simulated response; a longer horizon is sampled every m-th period (see predict)
+MAX_RESPONSE_SAMPLES = 200_000
 
 
 @dataclass(frozen=True)
@@ -60,15 +63,28 @@ class Prediction:
         return asdict(self)
 
 
+def check_loop(lam: float, period_s: float, latency_s: float, servo_time_constant_s: float):
+    """The loop's parameters as floats, each inside its range (cosim.ranges), else an InputError.
+
+    lambda 0.001 to 1000 1/s, period 1e-6 to 10 s, latency from 0 up to (not
+    including) the period, servo time constant 0 to 10 s.
+    """
+    lam = ranges.GAIN.check(lam)
+    period_s = ranges.PERIOD.check(period_s)
+    latency_s = ranges.latency(latency_s, period_s)
+    servo_time_constant_s = ranges.SERVO_TIME_CONSTANT.check(servo_time_constant_s)
+    return lam, period_s, latency_s, servo_time_constant_s
+
+
 def closed_loop(lam: float, period_s: float, latency_s: float = 0.0, servo_time_constant_s: float = 0.0):
     """The discrete closed loop of one error direction as a python-control StateSpace.
 
     States (z, v, c_prev): error coordinate (m), platform velocity (m/s), held
     command (m/s); without a servo lag (z, c_prev). Output z. Sample time ``period_s``.
+    Parameters out of their ranges (:func:`check_loop`) are an InputError.
     """
     import control
-    if not (lam > 0 and period_s > 0 and 0 <= latency_s < period_s and servo_time_constant_s >= 0):
-        raise InputError("prediction needs lambda > 0, period > 0, 0 <= latency < period, servo time constant >= 0")
+    lam, period_s, latency_s, servo_time_constant_s = check_loop(lam, period_s, latency_s, servo_time_constant_s)
     tau = servo_time_constant_s
     if tau > 0:
         plant = control.ss([[0.0, 1.0], [0.0, -1.0 / tau]], [[0.0], [1.0 / tau]], [[1.0, 0.0]], [[0.0]])
@@ -102,20 +118,30 @@ def predict(lam: float, period_s: float, latency_s: float = 0.0, servo_time_cons
     Parameters
     ----------
     lam : float
-        Gain lambda (1/s).
+        Gain lambda (1/s), 0.001 to 1000.
     period_s, latency_s : float
-        Sample period and computation delay (s).
+        Sample period (1e-6 to 10 s) and computation delay (0 <= latency < period).
     servo_time_constant_s : float, optional
-        Velocity-servo time constant (s); default the plant's measured one.
+        Velocity-servo time constant (0 to 10 s); default the plant's measured one.
     band : float
-        Settling band, a fraction of the initial error (default 2 %).
+        Settling band, a fraction of the initial error strictly between 0 and
+        1 (default 2 %).
     horizon_s : float, optional
         How long to simulate the response for the settling time
-        (default 40 / lambda or 400 periods, whichever is longer).
+        (default 40 / lambda or 400 periods, whichever is longer). When that
+        is more than MAX_RESPONSE_SAMPLES periods (a slow loop sampled fast),
+        the response is taken every m-th period, so the settling time is
+        rounded up to m periods, a small fraction of it.
+
+    Values out of range are an InputError naming the value and the range.
     """
     import control
     if servo_time_constant_s is None:
         servo_time_constant_s = default_servo_time_constant()
+    lam, period_s, latency_s, servo_time_constant_s = check_loop(lam, period_s, latency_s, servo_time_constant_s)
+    band = ranges.BAND.check(band)
+    if horizon_s is not None:
+        horizon_s = ranges.Range("prediction horizon", "s", 0.0, 1e9, low_open=True).check(horizon_s)
     sys_d = closed_loop(lam, period_s, latency_s, servo_time_constant_s)
     poles = np.asarray(control.poles(sys_d))
     radius = float(np.max(np.abs(poles)))
@@ -129,11 +155,17 @@ def predict(lam: float, period_s: float, latency_s: float = 0.0, servo_time_cons
     settling, overshoot = np.inf, np.inf
     if stable:
         horizon = horizon_s or max(40.0 / lam, 400 * period_s)
-        n = int(np.ceil(horizon / period_s)) + 1
-        t = np.arange(n) * period_s
+        steps = int(np.ceil(horizon / period_s))
+        stride = max(1, -(-steps // MAX_RESPONSE_SAMPLES))
+        sampled = sys_d
+        if stride > 1:       # the same loop observed every stride-th period
+            sampled = control.ss(np.linalg.matrix_power(np.asarray(sys_d.A), stride), sys_d.B, sys_d.C, sys_d.D,
+                                 stride * period_s)
+        n = -(-steps // stride) + 1
+        t = np.arange(n) * (stride * period_s)
         x0 = np.zeros(sys_d.nstates)
         x0[0] = 1.0
-        response = control.initial_response(sys_d, t, initial_state=x0)
+        response = control.initial_response(sampled, t, initial_state=x0)
         z = np.asarray(response.outputs).reshape(-1)
         outside = np.flatnonzero(np.abs(z) > band)
         settling = float(t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < n else (
@@ -154,9 +186,17 @@ def spectral_radius(lam: float, period_s: float, latency_s: float = 0.0,
 
 def stability_limit(lam: float, latency_fraction: float = 0.0, servo_time_constant_s: float | None = None,
                     high_s: float = 10.0) -> float:
-    """Largest period (s) the loop is stable at, by bisection, with latency = fraction x period."""
+    """Largest period (s) the loop is stable at, by bisection, with latency = fraction x period.
+
+    Searched within 1e-6 s to ``high_s`` (at most 10 s, the top of cosim.ranges.PERIOD);
+    returns ``high_s`` when the loop is stable there too, 0 when unstable at 1e-6 s.
+    """
     if servo_time_constant_s is None:
         servo_time_constant_s = default_servo_time_constant()
+    lam = ranges.GAIN.check(lam)
+    latency_fraction = ranges.Range("latency fraction", "", 0.0, 1.0, high_open=True, shown_scale=100.0,
+                                    shown_unit="% of the period").check(latency_fraction)
+    high_s = min(float(high_s), ranges.PERIOD.high)
 
     def stable(T):
         return spectral_radius(lam, T, latency_fraction * T, servo_time_constant_s) < 1.0

@@ -41,3 +41,25 @@ def test_bad_arguments():
         predict(5.0, 0.01, 0.02, 0.0)
     with pytest.raises(InputError):
         predict(-1.0, 0.01, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"period_s": 1e300}, r"sample period must be from 1e-06 to 10 s, got 1e\+300 s"),
+    ({"band": 2.0}, r"settling band must be above 0 and below 100 %, got 200 %"),
+    ({"band": 0.0}, r"settling band must be above 0"),
+    ({"lam": 1e9}, r"gain lambda must be from 0.001 to 1000 1/s, got 1e\+09 1/s"),
+    ({"lam": float("nan")}, r"gain lambda must be from 0.001 to 1000 1/s, got NaN"),
+    ({"latency_s": 0.03}, r"latency must be at least 0 and below 0.02 s, got 0.03 s"),
+    ({"servo_time_constant_s": -1.0}, r"servo time constant must be from 0 to 10 s, got -1 s"),
+])
+def test_every_parameter_has_a_range_named_in_the_users_units(kwargs, message):
+    args = {"lam": 5.0, "period_s": 0.02, "latency_s": 0.0, "servo_time_constant_s": 0.0, **kwargs}
+    with pytest.raises(InputError, match=message):
+        predict(**args)
+
+
+def test_a_slow_loop_sampled_fast_still_settles_like_the_continuous_one():
+    # 4e8 periods to the horizon: the response is taken every m-th period, not simulated sample by sample
+    p = predict(0.001, 1e-5, 0.0, 0.0)
+    assert p.stable and p.settling_time_s == pytest.approx(np.log(50) / 0.001, rel=1e-3)
+    assert stability_limit(0.001, 0.0, 0.0) == 10.0      # stable up to the top of the period range
