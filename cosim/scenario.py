@@ -49,6 +49,9 @@ NS = 1_000_000_000
 
 _REQUIRED = ("start", "goal", "legs", "duration")
 
+#: largest TOML file read (bytes): the shipped ones are under 4 kB
+MAX_TOML_BYTES = 10_000_000
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -180,14 +183,30 @@ def _nest(flat: dict) -> dict:
 
 
 def read_toml(path, what: str = "scenario") -> tuple[str, dict]:
-    """(text, parsed) of a TOML file; a missing, unreadable or invalid file is a ScenarioError."""
+    """(text, parsed) of a TOML file; a missing, unreadable, non-UTF-8 or invalid file is a ScenarioError.
+
+    TOML files are UTF-8 (the TOML specification); a Latin-1 file or a binary
+    one is refused with the offset of the first byte that is not UTF-8. A
+    UTF-8 byte-order mark, which some editors write, is accepted.
+    """
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_TOML_BYTES + 1)     # not all of /dev/zero
     except FileNotFoundError:
         raise ScenarioError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{what} {path} is a directory, not a TOML file") from None
     except OSError as exc:
         raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
+    if len(raw) > MAX_TOML_BYTES:
+        raise ScenarioError(f"{what} {path} is larger than {MAX_TOML_BYTES // 1_000_000} MB; scenario, sweep and "
+                            "system files are short TOML texts")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {path} is not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
+                            f"{exc.start}); TOML files must be UTF-8") from None
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

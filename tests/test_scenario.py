@@ -67,3 +67,23 @@ def test_missing_keys_and_files(tmp_path):
         scenario.load(bad)
     with pytest.raises(ScenarioError, match="expected key=value"):
         scenario.parse_overrides(["lambda"])
+
+
+def test_files_that_are_not_utf8_text_are_refused_in_one_line(tmp_path):
+    latin1 = tmp_path / "latin1.toml"
+    latin1.write_bytes("# the café's scenario\nlegs = [1, 3]\n".encode("latin-1"))
+    with pytest.raises(ScenarioError, match=r"latin1.toml is not a UTF-8 text file \(byte 0xe9 at offset 9\)"):
+        scenario.load(latin1)
+    binary = tmp_path / "scenario.toml"
+    binary.write_bytes(bytes(range(128, 256)))
+    with pytest.raises(ScenarioError, match="is not a UTF-8 text file"):
+        scenario.read_toml(binary, "sweep file")
+    with pytest.raises(ScenarioError, match="is a directory, not a TOML file"):
+        scenario.load(tmp_path)
+    with pytest.raises(ScenarioError, match="larger than 10 MB"):
+        scenario.read_toml("/dev/zero")
+    bom = tmp_path / "bom.toml"       # a byte-order mark, as some editors write, is UTF-8 too
+    bom.write_bytes(b"\xef\xbb\xbf" + b"start = [0.1, 0.04, -0.93]\ngoal = [0, -0.25, -0.7]\nlegs = [1, 3]\n"
+                    b"duration = 1.0\n")
+    assert scenario.load(bom).legs == (1, 3)
+
