@@ -5,45 +5,50 @@ gain, sample period and latency, the plant's timestep, the duration, the
 reference trajectory, the measurement noise and the output log. Keys (SI
 units; ``noise.*``, ``plant.*``, ``fault.*`` may also be written as tables):
 
-=====================  ========================================================  ===========
-key                    meaning                                                   default
-=====================  ========================================================  ===========
-start, goal            platform positions [x, y, z] (m)                          required
-legs                   observed legs, e.g. [1, 3]                                required
-duration               simulated time (s)                                        required
-lambda                 control gain (1/s)                                        5.0
-controller_period      sample period of the controller (s)                       0.001
-latency                computation delay of the controller, 0 <= L < period (s)  0.0
-plant_timestep         MuJoCo timestep (s)                                       0.0005
-trajectory             "step" (goal at once) or "line" (straight line)           "step"
-trajectory_time        time to travel the line (s)                               duration/2
-noise.kind             "none", "white" (per sample) or "constant" (per run)      "none"
-noise.angle_deg        half-angle of the direction error cone (deg)              0.0
-noise.seed             seed of the noise generator                               0
-tolerance              final position error that counts as converged (m)         1e-4
-sigma_threshold        damping threshold of the controller (1/m)                 FMU default
-fmi_version            2 or 3: which build of the project's controller FMU       2
-controller_fmu         path of another controller FMU with the same variables   project's
-scene_rate             rate of the 3D scene in the log (Hz)                      30
-output                 log path (relative to the working directory)              logs/NAME.mcap
-engine                 "auto", "compiled" or "python" (cosim.master.compiled)    "auto"
-plant.<name>           a plant parameter (cosim.plant.PlantParams)               —
-fault.target/input/    inject a bad value into an input from a time:             —
-  time/value/mode        e.g. target = "controller", input = "u[1,1]"
-=====================  ========================================================  ===========
+=====================  ===================================================  ======================  ===========
+key                    meaning                                              valid (cosim.ranges)    default
+=====================  ===================================================  ======================  ===========
+start, goal            platform positions [x, y, z] (m)                     below the base (z < 0)  required
+                                                                            and in reach
+legs                   observed legs, e.g. [1, 3]                           2 to 4 of 1..4          required
+duration               simulated time (s)                                   (0, 600]; more with     required
+                                                                            ``cosim run --long``
+lambda                 control gain (1/s)                                   [0.001, 1000]           5.0
+controller_period      sample period of the controller (s)                  [1e-6, 10], k x step    0.001
+latency                computation delay of the controller (s)              [0, period), k x step   0.0
+plant_timestep         MuJoCo timestep (s)                                  [1e-5, 0.01]            0.0005
+trajectory             "step" (goal at once) or "line" (straight line)                              "step"
+trajectory_time        time to travel the line (s)                          as duration             duration/2
+noise.kind             "none", "white" (per sample) or "constant" (per run)                         "none"
+noise.angle_deg        half-angle of the direction error cone (deg)         [0, 10]                 0.0
+noise.seed             seed of the noise generator                          [0, 2^63 - 1]           0
+tolerance              final position error that counts as converged (m)    (0, 1]                  1e-4
+sigma_threshold        damping threshold of the controller (1/m)            (0, 10]                 FMU default
+fmi_version            2 or 3: which build of the project's controller FMU                          2
+controller_fmu         path of another controller FMU with the same variables                       project's
+scene_rate             rate of the 3D scene in the log (Hz)                 (0, 1000]               30
+output                 log path (relative to the working directory)                                 logs/NAME.mcap
+engine                 "auto", "compiled" or "python" (cosim.master.compiled)                       "auto"
+plant.<name>           a plant parameter (cosim.plant.PlantParams)          checked by the plant    —
+fault.target/input/    inject a bad value into an input from a time:        time in [0, duration];  —
+  time/value/mode        e.g. target = "controller", input = "u[1,1]"       value any number
+=====================  ===================================================  ======================  ===========
 
-Unknown keys, missing required keys, values of the wrong type, unreachable
-start or goal, a leg set of one or unknown legs, and periods that do not fit
-the plant timestep are all ScenarioErrors naming the key and what is valid.
+Unknown keys, missing required keys, values of the wrong type or out of their
+range, unreachable start or goal, a leg set of one or unknown legs, and
+periods that do not fit the plant timestep are all ScenarioErrors naming the
+key and what is valid, in the file's units, with plain numbers.
 """
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from cosim import ranges
 from cosim.errors import InputError, ScenarioError
+from cosim.ranges import plain
 
 NS = 1_000_000_000
 
@@ -51,6 +56,8 @@ _REQUIRED = ("start", "goal", "legs", "duration")
 
 #: largest TOML file read (bytes): the shipped ones are under 4 kB
 MAX_TOML_BYTES = 10_000_000
+#: longest duration even for a long run (s): times are int64 nanoseconds (up to 9.2e9 s)
+LONGEST_S = 1e9
 
 
 @dataclass(frozen=True)
@@ -178,6 +185,10 @@ def _nest(flat: dict) -> dict:
         d = out
         for p in parts[:-1]:
             d = d.setdefault(p, {})
+            if not isinstance(d, dict):     # "noise = 3" and "noise.kind = ..." together
+                raise ScenarioError(f"scenario key {p} is given both as a value and as a table ({key})")
+        if isinstance(d.get(parts[-1]), dict) and not isinstance(v, dict):
+            raise ScenarioError(f"scenario key {key} is given both as a table and as a value")
         d[parts[-1]] = v
     return out
 
@@ -213,13 +224,16 @@ def read_toml(path, what: str = "scenario") -> tuple[str, dict]:
         raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
 
 
-def load(path, overrides=()) -> Scenario:
-    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values)."""
+def load(path, overrides=(), *, max_duration_s: float | None = ranges.DURATION.high) -> Scenario:
+    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values).
+
+    ``max_duration_s``: see :func:`from_mapping` (None for a long run).
+    """
     path = Path(path)
     text, data = read_toml(path)
     flat = _flatten(data)
     flat.update(parse_overrides(overrides))
-    return from_mapping(_nest(flat), name=path.stem, source=text)
+    return from_mapping(_nest(flat), name=path.stem, source=text, max_duration_s=max_duration_s)
 
 
 def parse_overrides(overrides) -> dict:
@@ -236,12 +250,21 @@ def parse_overrides(overrides) -> dict:
     return out
 
 
-def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Scenario:
-    """Validate a nested mapping of scenario keys."""
-    from cosim.kinematics import inverse_kinematics, parse_legs
+def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
+                 max_duration_s: float | None = ranges.DURATION.high) -> Scenario:
+    """Validate a nested mapping of scenario keys.
+
+    Every number must lie in its range (module docstring, cosim.ranges);
+    ``duration`` and ``trajectory_time`` at most ``max_duration_s`` (default
+    600 s, a limit that catches a mistyped duration; None: up to LONGEST_S,
+    what the integer nanosecond time base holds).
+    """
+    from cosim.kinematics import check_position, parse_legs
     from cosim.master.execution import ENGINES
     from cosim.master.measurement import NOISE_KINDS
 
+    if not isinstance(data, dict):
+        raise ScenarioError(f"a scenario is a table of keys, got {type(data).__name__}")
     flat = _flatten(data)
     plant = {k[6:]: v for k, v in flat.items() if k.startswith("plant.")}
     fault = {k[6:]: v for k, v in flat.items() if k.startswith("fault.")}
@@ -264,85 +287,131 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
         v["legs"] = parse_legs(v["legs"])
     except InputError as exc:
         raise ScenarioError(str(exc)) from None
-    for key, attr, low, strict in (("duration", "duration", 0.0, True), ("lambda", "lam", 0.0, True),
-                                   ("controller_period", "controller_period", 0.0, True),
-                                   ("plant_timestep", "plant_timestep", 0.0, True),
-                                   ("latency", "latency", 0.0, False), ("tolerance", "tolerance", 0.0, True),
-                                   ("noise.angle_deg", "noise_angle_deg", 0.0, False),
-                                   ("scene_rate", "scene_rate", 0.0, True),
-                                   ("trajectory_time", "trajectory_time", 0.0, True),
-                                   ("sigma_threshold", "sigma_threshold", 0.0, True)):
+    duration_range = replace(ranges.DURATION, high=LONGEST_S if max_duration_s is None
+                             else min(float(max_duration_s), LONGEST_S))
+    for key, attr, valid in (("lambda", "lam", ranges.GAIN),
+                             ("controller_period", "controller_period", ranges.PERIOD),
+                             ("plant_timestep", "plant_timestep", ranges.PLANT_TIMESTEP),
+                             ("tolerance", "tolerance", ranges.TOLERANCE),
+                             ("scene_rate", "scene_rate", ranges.SCENE_RATE),
+                             ("trajectory_time", "trajectory_time", duration_range),
+                             ("sigma_threshold", "sigma_threshold", ranges.SIGMA_THRESHOLD)):
         if attr in v:
-            v[attr] = _number(v[attr], key, low, strict)
+            v[attr] = _number(v[attr], key, valid)
+    if "duration" in v:
+        v["duration"] = _duration(v["duration"], duration_range)
+    if "latency" in v:
+        v["latency"] = _number(v["latency"], "latency", ranges.Range("latency", "s", 0.0, ranges.PERIOD.high))
+    if "noise_angle_deg" in v:
+        angle = _number(v["noise_angle_deg"], "noise.angle_deg", ranges.Range("", "deg", -math.inf, math.inf))
+        ranges.NOISE_ANGLE.check(math.radians(angle), "noise.angle_deg", error=ScenarioError)
+        v["noise_angle_deg"] = angle
     if "noise_seed" in v:
         v["noise_seed"] = _integer(v["noise_seed"], "noise.seed")
+        if not 0 <= v["noise_seed"] < 2 ** 63:
+            raise ScenarioError(f"noise.seed must be a whole number from 0 to 2^63 - 1, got {v['noise_seed']}")
     if "fmi_version" in v:
         v["fmi_version"] = _integer(v["fmi_version"], "fmi_version")
         if v["fmi_version"] not in (2, 3):
             raise ScenarioError(f"fmi_version must be 2 or 3, got {v['fmi_version']}")
     for key, attr in (("output", "output"), ("controller_fmu", "controller_fmu")):
-        if attr in v and not isinstance(v[attr], str):
+        if attr in v and not (isinstance(v[attr], str) and v[attr].strip() and "\0" not in v[attr]):
             raise ScenarioError(f"{key} must be a path string, got {v[attr]!r}")
-    if v.get("trajectory", "step") not in ("step", "line"):
+    if not _one_of(v.get("trajectory", "step"), ("step", "line")):
         raise ScenarioError(f"trajectory must be 'step' or 'line', got {v['trajectory']!r}")
-    if v.get("engine", "auto") not in ENGINES:
-        raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {v['engine']!r}")
-    if v.get("noise_kind", "none") not in NOISE_KINDS:
-        raise ScenarioError(f"noise.kind must be one of {', '.join(NOISE_KINDS)}, got {v['noise_kind']!r}")
+    for key, attr, choices, default in (("engine", "engine", ENGINES, "auto"),
+                                        ("noise.kind", "noise_kind", NOISE_KINDS, "none")):
+        if not _one_of(v.get(attr, default), choices):
+            raise ScenarioError(f"{key} must be one of {', '.join(choices)}, got {v[attr]!r}")
     s = Scenario(name=name, plant=plant, fault=fault, source=source, **v)
 
     # time base: everything on integer ns, the controller grid on the plant's
     for key, seconds in (("plant_timestep", s.plant_timestep), ("controller_period", s.controller_period),
                          ("latency", s.latency), ("duration", s.duration)):
         if seconds and abs(_ns(seconds) - seconds * NS) > 1e-3:
-            raise ScenarioError(f"{key} = {seconds!r} s is not a whole number of nanoseconds")
+            raise ScenarioError(f"{key} = {plain(seconds)} s is not a whole number of nanoseconds")
     if s.period_ns % s.plant_step_ns:
-        raise ScenarioError(f"controller_period {s.controller_period} s is not an integer multiple of "
-                            f"plant_timestep {s.plant_timestep} s; valid periods: k x {s.plant_timestep} s")
+        raise ScenarioError(f"controller_period {plain(s.controller_period)} s is not an integer multiple of "
+                            f"plant_timestep {plain(s.plant_timestep)} s; valid periods: k x "
+                            f"{plain(s.plant_timestep)} s")
     if not s.latency_ns < s.period_ns:
-        raise ScenarioError(f"latency {s.latency} s must be at least 0 and below controller_period "
-                            f"{s.controller_period} s")
+        raise ScenarioError(f"latency {plain(s.latency)} s must be at least 0 and below controller_period "
+                            f"{plain(s.controller_period)} s")
     if s.latency_ns % s.plant_step_ns:
-        raise ScenarioError(f"latency {s.latency} s is not an integer multiple of plant_timestep "
-                            f"{s.plant_timestep} s (the plant only sees a new command at its own steps)")
+        raise ScenarioError(f"latency {plain(s.latency)} s is not an integer multiple of plant_timestep "
+                            f"{plain(s.plant_timestep)} s (the plant only sees a new command at its own steps)")
     if s.duration_ns < s.period_ns:
-        raise ScenarioError(f"duration {s.duration} s is shorter than one controller period")
+        raise ScenarioError(f"duration {plain(s.duration)} s is shorter than one controller period "
+                            f"({plain(s.controller_period)} s)")
     for key, P in (("start", s.start), ("goal", s.goal)):
         try:
-            inverse_kinematics(P)
+            check_position(P)
         except InputError as exc:
             raise ScenarioError(f"{key}: {exc}") from None
     if s.fault:
-        for k in ("target", "input", "time"):
-            if k not in s.fault:
-                raise ScenarioError(f"fault needs fault.target, fault.input and fault.time; missing fault.{k}")
+        _check_fault(s.fault, s.duration)
     return s
 
 
 def _position(value, key):
-    try:
-        P = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{key} must be [x, y, z] in m, got {value!r}") from None
-    if len(P) != 3 or not all(math.isfinite(x) for x in P):
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise ScenarioError(f"{key} must be [x, y, z] in m, got {value!r}")
+    if len(value) != 3 or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
         raise ScenarioError(f"{key} must be three finite numbers [x, y, z] in m, got {value!r}")
+    P = tuple(float(x) for x in value)
+    if not all(math.isfinite(x) for x in P):
+        raise ScenarioError(f"{key} must be three finite numbers [x, y, z] in m, got "
+                            f"[{', '.join(plain(x) for x in P)}]")
     return P
 
 
-def _number(value, key, low, strict):
+def _number(value, key, valid):
+    """A TOML number (int or float, not a boolean or a string) inside ``valid`` (a cosim.ranges.Range)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{key} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < low or (strict and value == low):
-        relation = ">" if strict else ">="
-        raise ScenarioError(f"{key} must be finite and {relation} {low:g}, got {value!r}")
-    return value
+    return valid.check(value, key, error=ScenarioError)
+
+
+def _duration(value, valid):
+    """The duration (s); beyond the sane limit the message says how to ask for a long run."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"duration must be a number, got {value!r}")
+    v = float(value) if abs(value) < 1e308 else math.inf
+    if not math.isfinite(v):
+        raise ScenarioError(f"duration must be a finite number of seconds, got {plain(v)}")
+    if valid.high < LONGEST_S and v > valid.high:
+        raise ScenarioError(f"duration {plain(v)} s is longer than {plain(valid.high)} s, the limit that catches a "
+                            f"mistyped duration; to run it anyway: cosim run --long (scripts: "
+                            f"cosim.scenario.load(..., max_duration_s=None))")
+    return valid.check(v, "duration", error=ScenarioError)
 
 
 def _integer(value, key):
     if isinstance(value, bool) or not isinstance(value, int):
         raise ScenarioError(f"{key} must be an integer, got {value!r}")
     return value
+
+
+def _one_of(value, choices) -> bool:
+    return isinstance(value, str) and value in choices
+
+
+def _check_fault(fault: dict, duration: float) -> None:
+    """fault.*: who, which input, from when (s, within the run), what value (a number; NaN is a fault too)."""
+    for k in ("target", "input", "time"):
+        if k not in fault:
+            raise ScenarioError(f"fault needs fault.target, fault.input and fault.time; missing fault.{k}")
+    for k in ("target", "input"):
+        if not (isinstance(fault[k], str) and fault[k].strip()):
+            raise ScenarioError(f"fault.{k} must be a name (a string), got {fault[k]!r}")
+    _number(fault["time"], "fault.time", ranges.Range("fault time", "s", 0.0, duration))
+    if "value" in fault and (isinstance(fault["value"], bool) or not isinstance(fault["value"], (int, float))):
+        raise ScenarioError(f"fault.value must be a number (nan and inf are allowed: they are faults), "
+                            f"got {fault['value']!r}")
+    if "value" in fault and isinstance(fault["value"], int) and abs(fault["value"]) >= 2 ** 1023:
+        raise ScenarioError(f"fault.value {fault['value']} is too large for a float")
+    if not _one_of(fault.get("mode", "set"), ("set", "add")):
+        raise ScenarioError(f"fault.mode must be 'set' or 'add', got {fault['mode']!r}")
 
 
 __all__ = ["Scenario", "SCENARIO_KEYS", "from_mapping", "load", "parse_overrides"]

@@ -1,9 +1,13 @@
-"""``cosim run``: one scenario, with a progress bar and a summary."""
+"""``cosim run``: one scenario, with a progress report and a summary."""
 from __future__ import annotations
 
 import sys
+import time
 
 from cosim.cli._common import add_json, mm, print_json
+
+#: wall time between two progress lines when stderr is not a terminal (s)
+PROGRESS_EVERY_S = 5.0
 
 
 def register(subparsers) -> None:
@@ -11,8 +15,10 @@ def register(subparsers) -> None:
                               description="Run a scenario (TOML): the MuJoCo plant against the controller FMU, "
                                           "every signal recorded to an MCAP log; or a system file (TOML with "
                                           "[participants.NAME] tables: any FMUs, the plant, sources, wired by "
-                                          "name; cosim.systemfile). Exit status 0 when the run "
-                                          "completed, 1 when it stopped on a fault or diverged, 2 on bad input.")
+                                          "name; cosim.systemfile). Progress goes to stderr: a bar on a terminal, "
+                                          f"else a line every {PROGRESS_EVERY_S:g} s of wall time. Exit status 0 "
+                                          "when the run completed, 1 when it stopped on a fault or diverged, 2 on "
+                                          "bad input, 130 when interrupted.")
     p.add_argument("scenario", help="scenario or system file, e.g. scenarios/sim1_legs13.toml")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (TOML value), e.g. --set legs=[1,2] --set noise.seed=3")
@@ -20,23 +26,29 @@ def register(subparsers) -> None:
     p.add_argument("--no-record", action="store_true", help="run without writing a log")
     p.add_argument("--engine", choices=("auto", "compiled", "python"),
                    help="which loop runs the exchange (default: the scenario's engine key, auto)")
+    p.add_argument("--long", action="store_true",
+                   help="allow a duration beyond 600 s of simulated time (refused without it, to catch a "
+                        "mistyped duration)")
     add_json(p)
     p.set_defaults(handler=_run)
 
 
 def _run(args) -> int:
     from cosim import scenario, simulation, systemfile
+    from cosim.outputs import output_file
+    from cosim.ranges import DURATION
     overrides = args.set + ([f"engine='{args.engine}'"] if args.engine else [])
     if systemfile.is_system_file(scenario.read_toml(args.scenario)[1]):
         return _run_system(args, overrides)
-    s = scenario.load(args.scenario, overrides)
-    bar = _progress_bar(s.duration, enabled=sys.stderr.isatty() and not args.json)
+    s = scenario.load(args.scenario, overrides, max_duration_s=None if args.long else DURATION.high)
+    if not args.no_record:
+        output_file(args.output or s.output_path, "log")
+    report = _progress(s.duration, terminal=sys.stderr.isatty(), bar=not args.json)
     try:
-        summary = simulation.run(s, record=not args.no_record, output=args.output,
-                                 progress=(lambda t_ns: bar.update_to(t_ns * 1e-9)) if bar else None)
+        summary = simulation.run(s, record=not args.no_record, output=args.output, progress=report)
     finally:
-        if bar:
-            bar.close()
+        if report is not None:
+            report.close()
     if args.json:
         print_json(summary.as_json())
     else:
@@ -77,13 +89,36 @@ def _status(summary) -> int:
     return 130 if summary.stop_reason == "interrupted" else summary.exit_status
 
 
-def _progress_bar(total_s: float, enabled: bool):
-    if not enabled:
+class _Lines:
+    """Progress as a line on stderr every PROGRESS_EVERY_S of wall time, for logs and pipes."""
+
+    def __init__(self, total_s: float):
+        self.total_s = total_s
+        self.t0 = time.monotonic()
+        self.next = self.t0 + PROGRESS_EVERY_S
+
+    def __call__(self, t_ns: int) -> None:
+        now = time.monotonic()
+        if now >= self.next:
+            self.next = now + PROGRESS_EVERY_S
+            t_s = t_ns * 1e-9
+            print(f"cosim run: simulated {t_s:.2f} of {self.total_s:g} s ({100 * t_s / self.total_s:.0f} %), "
+                  f"{now - self.t0:.0f} s wall", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total_s: float, terminal: bool, bar: bool):
+    """A callable(t_ns) with close(): a tqdm bar on a terminal (unless ``bar`` is False), else lines."""
+    if not terminal:
+        return _Lines(total_s)
+    if not bar:
         return None
     from tqdm import tqdm
 
     class Bar(tqdm):
-        def update_to(self, t_s):
-            self.update(min(t_s, self.total) - self.n)
+        def __call__(self, t_ns):
+            self.update(min(t_ns * 1e-9, self.total) - self.n)
     return Bar(total=total_s, unit="s", unit_scale=False, desc="simulated", leave=False,
                bar_format="{desc} {n:.2f}/{total:.2f} s |{bar}| {elapsed} elapsed, {remaining} left")
