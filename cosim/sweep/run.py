@@ -19,7 +19,7 @@ from pathlib import Path
 
 from cosim.sweep import plots, report, results
 from cosim.sweep.metrics import BAND
-from cosim.sweep.runner import ClusterInfo, run_points
+from cosim.sweep.runner import ClusterInfo, check_scheduler, run_points
 
 
 @dataclass
@@ -67,6 +67,8 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     ``interrupted: not run``; ``interrupted`` is then set in the result.
     """
     from cosim.outputs import output_dir
+    if scheduler is not None and client is None:
+        check_scheduler(scheduler)        # a wrong address is one line before anything is built or written
     outdir = output_dir(outdir if outdir is not None else default_output(sweep))
     _ensure_fmus(sweep)
     run = run_points(sweep.points, log_dir=outdir / "logs" if logs else None, workers=workers, scheduler=scheduler,

@@ -42,6 +42,8 @@ from cosim.sweep.metrics import BAND, step_figures
 
 #: how long to wait for an external scheduler to answer, and for its first worker (s)
 CONNECT_TIMEOUT_S = 20.0
+#: how long the check of a scheduler address waits for an answer (s)
+PROBE_TIMEOUT_S = 5.0
 
 #: the figures a run contributes to its row, in table order (see cosim.sweep.results)
 RUN_COLUMNS = ("converged", "settling_time_s", "final_error_m", "overshoot_m", "peak_qdot_rad_s",
@@ -194,6 +196,61 @@ def _on_sigint(handler):
         signal.signal(signal.SIGINT, previous)
 
 
+_ADDRESS_HELP = "give tcp://HOST:PORT of a running `dask scheduler`, e.g. tcp://127.0.0.1:8786"
+
+
+def check_scheduler(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> str:
+    """The normalised address of a running Dask scheduler, or an InputError saying what is wrong.
+
+    Checked before a :class:`distributed.Client` is made, because a Client
+    that fails to connect blocks for twice its timeout when it is collected
+    and prints an ignored TimeoutError: a malformed address, a host that does
+    not resolve, a port where nothing listens or something that is not a
+    Dask scheduler each give one line at once (within ``timeout_s``).
+    """
+    import asyncio
+    import socket
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import get_address_host_port, normalize_address
+    if not isinstance(address, str) or not address.strip():
+        raise InputError(f"the Dask scheduler address is empty; {_ADDRESS_HELP}")
+    try:
+        normalized = normalize_address(address.strip())
+        host, port = get_address_host_port(normalized)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{address!r} is not a Dask scheduler address ({' '.join(str(exc).split())}); "
+                         f"{_ADDRESS_HELP}") from None
+    if not host or not 0 < port < 65536:
+        raise InputError(f"{address!r} is not a Dask scheduler address (host {host!r}, port {port}); {_ADDRESS_HELP}")
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except socket.gaierror:
+        raise InputError(f"cannot connect to the Dask scheduler at {normalized}: unknown host {host!r}") from None
+    except ConnectionRefusedError:
+        raise InputError(f"cannot connect to the Dask scheduler at {normalized}: nothing listens there; "
+                         f"start one with: dask scheduler --port {port}") from None
+    except OSError as exc:        # unreachable, timed out
+        raise InputError(f"cannot connect to the Dask scheduler at {normalized}: "
+                         f"{exc.strerror or 'no answer within ' + format(timeout_s, 'g') + ' s'}") from None
+
+    async def identity():
+        comm = await connect(normalized, timeout=timeout_s)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+    try:     # in a private event loop, bounded as a whole: a server that is not Dask may never answer
+        reply = asyncio.run(asyncio.wait_for(identity(), timeout_s))
+    except Exception:
+        reply = None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise InputError(f"{normalized} answers but is not a Dask scheduler; {_ADDRESS_HELP}")
+    return normalized
+
+
 @contextlib.contextmanager
 def cluster(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: on an embedded LocalCluster, or connected to ``scheduler``.
@@ -209,10 +266,11 @@ def cluster(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
     t0 = time.perf_counter()
     if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"cannot connect to the Dask scheduler at {scheduler!r}: "
+        except Exception as exc:     # it went away since the check
+            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: "
                              f"{' '.join(str(exc).split())}") from None
         local = None
         try:

@@ -1,8 +1,14 @@
 """`cosim sweep --scheduler` against a `dask scheduler` and a `dask worker` started here (the script does it)."""
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
+
+from cosim.errors import InputError
+from cosim.sweep.runner import check_scheduler
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "dask_scheduler_check.sh"
 
@@ -13,3 +19,46 @@ def test_a_sweep_runs_on_an_external_scheduler_and_worker():
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "dask scheduler check: OK (scheduler tcp://127.0.0.1:" in proc.stdout
     assert "2 runs on the external cluster" in proc.stdout
+
+
+SWEEP = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps" / "period_latency.toml"
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("address, message", [
+    ("localhost", "'localhost' is not a Dask scheduler address (missing port number"),
+    ("bad addr::", "is not a Dask scheduler address (invalid address"),
+    ("tcp://127.0.0.1:99999", "is not a Dask scheduler address (host '127.0.0.1', port 99999)"),
+    ("foo://h:1", "unknown address scheme 'foo'"),
+    ("", "the Dask scheduler address is empty"),
+    ("tcp://nosuchhost.invalid:8786", "unknown host 'nosuchhost.invalid'"),
+])
+def test_a_wrong_scheduler_address_is_named(address, message):
+    with pytest.raises(InputError) as caught:
+        check_scheduler(address)
+    assert message in str(caught.value)
+
+
+def test_a_port_where_nothing_listens_or_something_else_answers():
+    port = free_port()
+    with pytest.raises(InputError, match=f"tcp://127.0.0.1:{port}: nothing listens there"):
+        check_scheduler(f"tcp://127.0.0.1:{port}")
+    with socket.socket() as server:              # accepts, reads, never answers: not a Dask scheduler
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        with pytest.raises(InputError, match="answers but is not a Dask scheduler"):
+            check_scheduler(f"tcp://127.0.0.1:{server.getsockname()[1]}", timeout_s=0.5)
+
+
+def test_cli_says_one_line_and_leaves_no_client_behind(tmp_path):
+    # a Client that failed to connect blocked 40 s when collected and printed an ignored TimeoutError
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(SWEEP), "-o", str(tmp_path / "out"),
+                           "--scheduler", "localhost"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "missing port number" in proc.stderr, proc.stderr
+    assert not (tmp_path / "out").exists()        # refused before anything was written
