@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -144,14 +143,15 @@ class Recorder(Observer):
                                  f"master step {dt} ns")
 
     def _write_metadata(self, system) -> None:
+        # what made the run, and nothing of when: the same scenario, seed and engine give the same bytes
+        # (a rerun checks with sha256sum); the file's own time stamps say when it was written
         from cosim import __version__
         from cosim.provenance import git_revision, package_versions
         marker = {"format_version": schemas.LOG_FORMAT_VERSION, "cosim_version": __version__,
                   "git_revision": git_revision(), "master_step_ns": str(system.master_step_ns),
                   "participants": json.dumps([p.name for p in system.participants]),
                   "connections": json.dumps([str(c) for c in system.connections]),
-                  "steps_ns": json.dumps({p.name: int(p.step_ns) for p in system.participants}),
-                  "created_unix_ns": str(time.time_ns())}
+                  "steps_ns": json.dumps({p.name: int(p.step_ns) for p in system.participants})}
         self._sink.metadata(schemas.LOG_MARKER, marker)
         self._sink.metadata("versions", package_versions())
         for p in system.participants:

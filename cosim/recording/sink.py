@@ -24,7 +24,6 @@ import os
 import pickle
 import signal
 import threading
-import time
 
 import numpy as np
 
@@ -70,7 +69,8 @@ class McapSink:
         self._writer.write_metadata(name, record)
 
     def attach(self, log_time: int, name: str, media_type: str, data: bytes) -> None:
-        self._writer.attach(log_time=log_time, create_time=time.time_ns(), name=name, media_type=media_type,
+        # create_time 0 is MCAP's "not available": a wall-clock time would make reruns differ in bytes
+        self._writer.attach(log_time=log_time, create_time=0, name=name, media_type=media_type,
                             data=data)
 
     def batch(self, streams: list, scene_times: list, scene_poses: list) -> int:
