@@ -26,15 +26,22 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.kinematics import hidden_forward_kinematics, leg_directions, max_position_error
+from cosim.kinematics import (DEFAULT_GEOMETRY, hidden_forward_kinematics, leg_directions, max_position_error,
+                              sigma_min)
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+#: the paper's own figures (section V), the only numbers of the report that are typed in
 PAPER = {
     "sim1_goal": (0.0, -0.25, -0.7),
     "sim1_legs12_final": (0.0, -0.25, -0.958),
     "sim2_goal": (0.0, -0.3, -0.85),
     "sim2_final_error_m": {"12": 1.6e-3, "13": 0.22e-3, "1234": 0.15e-3},
+    "fig4_z": -0.85,
 }
+#: radius (m) inside which figure 4's statistics are also given, away from the reach boundary
+FIG4_INNER_RADIUS_M = 0.6
+#: the paper's figure counts as the eq. 21 bound when within this fraction of it
+SAME_AS_BOUND = 0.05
 RUNS = ["sim1_legs13", "sim1_legs12", "sim2_legs12", "sim2_legs13", "sim2_legs1234", "sim2_legs1234_noise10"]
 
 
@@ -44,6 +51,31 @@ def _mm(x) -> str:
 
 def _point_mm(P) -> str:
     return "(" + ", ".join(f"{round(1e3 * v, 1) + 0.0:.1f}" for v in P) + ") mm"
+
+
+def kinematic_facts(geometry=DEFAULT_GEOMETRY) -> dict:
+    """The figures the report's reasons quote, computed from the geometry (SI units, JSON values).
+
+    ``sim1_legs12``: at the paper's Simulation 1 goal with legs {1,2}, the
+    hidden robot's solutions (m), the other one's distance from the goal (m)
+    and height difference (m, negative below), the hidden arm angle at the
+    goal (rad; the {1,2} Type 2 singularity has both arms horizontal, angle 0)
+    and the smallest singular value of M^T there (1/m).
+    ``legs12_type2_lowest_z_m``: the lowest platform height with both arms of
+    legs 1 and 2 horizontal (their motor axes at z = 0, the rods at most
+    vertical): -l2.
+    """
+    goal = np.asarray(PAPER["sim1_goal"])
+    sol = hidden_forward_kinematics(leg_directions(goal, geometry=geometry), (1, 2), geometry)
+    here = int(np.argmin(np.linalg.norm(sol.points - goal, axis=-1)))
+    others = [k for k in range(len(sol.points)) if k != here]
+    other = sol.points[others[0]] if others else np.full(3, np.nan)
+    return {"sim1_legs12": {"modes_m": sol.points.tolist(), "other_mode_m": other.tolist(),
+                            "other_distance_m": float(np.linalg.norm(other - goal)),
+                            "other_dz_m": float(other[2] - goal[2]),
+                            "goal_hidden_angle_rad": float(np.max(np.abs(sol.angles[here]))),
+                            "goal_sigma_min_per_m": float(sigma_min(goal, (1, 2), geometry))},
+            "legs12_type2_lowest_z_m": -float(geometry.l2)}
 
 
 def reproduce(outdir, *, seeds: int = 12, bias_duration_s: float = 3.0, figures: bool = True,
@@ -95,11 +127,11 @@ def reproduce(outdir, *, seeds: int = 12, bias_duration_s: float = 3.0, figures:
         bias[legs] = {"final_error_m": errors, "median_m": float(np.median(errors)), "max_m": float(np.max(errors)),
                       "eq21_bound_m": bound}
 
-    say("figure 4: accuracy maps at z = -0.85 m")
-    amap = accuracy_map([(1, 2), (1, 3)], z=-0.85, phi_rad=math.radians(0.01), grid=201)
+    say(f"figure 4: accuracy maps at z = {PAPER['fig4_z']} m")
+    amap = accuracy_map([(1, 2), (1, 3)], z=PAPER["fig4_z"], phi_rad=math.radians(0.01), grid=201)
     fig4 = {}
     X, Y = np.meshgrid(amap.x, amap.y)
-    inner = np.hypot(X, Y) <= 0.6
+    inner = np.hypot(X, Y) <= FIG4_INNER_RADIUS_M
     for k, legs in enumerate(amap.leg_sets):
         values = amap.max_error_m[k]
         ok = np.isfinite(values)
@@ -113,10 +145,12 @@ def reproduce(outdir, *, seeds: int = 12, bias_duration_s: float = 3.0, figures:
         np.savez_compressed(out / "figure4.npz", x=amap.x, y=amap.y, max_error_m=amap.max_error_m,
                             legs=np.array([list(map(int, ls)) + [0] * (4 - len(ls)) for ls in amap.leg_sets]))
 
-    modes12 = hidden_forward_kinematics(leg_directions(PAPER["sim1_goal"]), (1, 2)).points
-    result = {"runs": runs, "sim2_bias": bias, "figure4": fig4,
-              "sim1_legs12_modes_m": modes12.tolist(), "paper": PAPER}
-    result["table"] = _table(result)
+    sim2 = scenario.load(SCENARIO_DIR / "sim2_legs13.toml")
+    result = {"runs": runs, "sim2_bias": bias, "figure4": fig4, "kinematics": kinematic_facts(),
+              "sim2_loop": {"lambda_per_s": sim2.lam, "period_s": sim2.controller_period,
+                            "noise_angle_deg": sim2.noise_angle_deg},
+              "paper": PAPER}
+    result["table"] = comparison_table(result)
     (out / "reproduction.json").write_text(json.dumps(_jsonable(result), indent=1) + "\n")
     (out / "reproduction.md").write_text(markdown(result))
     return result
@@ -127,9 +161,14 @@ def _jsonable(obj):
     return to_jsonable(obj)
 
 
-def _table(r: dict) -> list[dict]:
-    """Rows: what, paper, project, verdict and reason."""
-    runs, bias, fig4 = r["runs"], r["sim2_bias"], r["figure4"]
+def comparison_table(r: dict) -> list[dict]:
+    """Rows (what, paper, project, agrees, reason) from a result of :func:`reproduce`.
+
+    Every figure of the project column and of the reasons comes from ``r``:
+    the runs' reports, the bias runs, figure 4's statistics, the scenario's
+    loop and :func:`kinematic_facts`; the paper's figures come from PAPER.
+    """
+    runs, bias, fig4, kin, loop = r["runs"], r["sim2_bias"], r["figure4"], r["kinematics"], r["sim2_loop"]
     rows = []
     s13 = runs["sim1_legs13"]["report"]
     rows.append({"what": "Sim. 1, legs {1,3}: platform reaches the goal",
@@ -145,59 +184,83 @@ def _table(r: dict) -> list[dict]:
                             f"hidden-robot solution #{(s12['final_mode_index'] or 0) + 1} "
                             f"(in desired mode: {s12['in_desired_mode']})",
                  "agrees": s12["in_desired_mode"] is False, "reason": ""})
-    goal = np.array(PAPER["sim1_goal"])
-    others = [P for P in r["sim1_legs12_modes_m"] if np.linalg.norm(np.array(P) - goal) > 1e-9]
-    z_other = others[0][2] if others else float("nan")
+    m12 = kin["sim1_legs12"]
+    z_other = m12["other_mode_m"][2]
+    paper_z = PAPER["sim1_legs12_final"][2]
+    side = "below" if m12["other_dz_m"] < 0 else "above"
     rows.append({"what": "Sim. 1, legs {1,2}: where the other assembly mode is",
-                 "paper": "z = -0.958 m", "project": f"z = {z_other:.5f} m (2.27 mm below the goal)",
-                 "agrees": False,
-                 "reason": "the stated geometry puts the goal 0.17 deg from the {1,2} Type 2 singularity (both arms "
-                           "almost horizontal, smallest singular value of M^T 0.004 1/m), so the second solution is "
-                           "the mirror of the goal about the circles' centre height, 2.27 mm away; a second mode "
-                           "at z = -0.958 m needs a different geometry (e.g. of the ADAMS mock-up). The geometry "
-                           "is not tuned to meet the paper's figure (conventions)."})
+                 "paper": f"z = {paper_z:g} m",
+                 "project": f"z = {z_other:.5f} m ({1e3 * m12['other_distance_m']:.2f} mm {side} the goal)",
+                 "agrees": bool(abs(z_other - paper_z) < 1e-3),
+                 "reason": f"the stated geometry puts the goal {math.degrees(m12['goal_hidden_angle_rad']):.2f} deg "
+                           "from the {1,2} Type 2 singularity (both arms almost horizontal, smallest singular value "
+                           f"of M^T {m12['goal_sigma_min_per_m']:.2g} 1/m), so the second solution is the mirror of "
+                           f"the goal about the circles' centre height, {1e3 * m12['other_distance_m']:.2f} mm away; "
+                           f"a second mode at z = {paper_z:g} m needs a different geometry (e.g. of the ADAMS "
+                           "mock-up). The geometry is not tuned to meet the paper's figure (conventions)."})
     for legs, label in (("12", "{1,2}"), ("13", "{1,3}"), ("1234", "all four")):
         rep = runs[f"sim2_legs{legs}"]["report"]
         b = bias[legs]
         paper = PAPER["sim2_final_error_m"][legs]
-        rows.append({"what": f"Sim. 2, legs {label}: final error with 0.01 deg noise",
+        rows.append({"what": f"Sim. 2, legs {label}: final error with {loop['noise_angle_deg']:g} deg noise",
                      "paper": f"{_mm(paper)} mm",
                      "project": f"white noise: {_mm(rep['final_error_m'])} mm; constant error (bias), {len(b['final_error_m'])} "
                                 f"seeds: median {_mm(b['median_m'])}, max {_mm(b['max_m'])} mm; eq. 21 bound "
                                 f"{_mm(b['eq21_bound_m'])} mm",
                      # consistent when an error inside the cone can cause the paper's figure
                      "agrees": bool(paper <= b["eq21_bound_m"] * 1.02),
-                     "reason": _sim2_reason(legs, b, paper)})
+                     "reason": _sim2_reason(legs, rep, b, paper, loop, bias)})
     noisy = runs["sim2_legs1234_noise10"]["report"]
     rows.append({"what": "Sim. 2, all four legs, noise x 10: still converges", "paper": "yes",
-                 "project": f"yes: final error {_mm(noisy['final_error_m'])} mm (white noise, 0.1 deg)",
+                 "project": f"yes: final error {_mm(noisy['final_error_m'])} mm (white noise, "
+                            f"{10 * loop['noise_angle_deg']:g} deg)",
                  "agrees": bool(noisy["final_error_m"] < 5e-3), "reason": ""})
     f12, f13 = fig4["12"], fig4["13"]
-    rows.append({"what": "Fig. 4, z = -0.85 m: {1,2} varies quickly, {1,3} smoothly",
+    z4, lowest = PAPER["fig4_z"], kin["legs12_type2_lowest_z_m"]
+    r12, r13 = f12["inner_max_m"] / f12["inner_min_m"], f13["inner_max_m"] / f13["inner_min_m"]
+    inner = f"r = {FIG4_INNER_RADIUS_M:g} m"
+    if z4 < lowest:
+        locus = (f"the {{1,2}} Type 2 locus (both arms horizontal) does not cross z = {z4:g} m with the stated "
+                 f"geometry (both arms horizontal puts the platform at z >= {lowest:.3f} m), so {{1,2}} varies by a "
+                 f"factor {r12:.1f} inside {inner} but has no peak in this plane")
+    else:
+        locus = (f"the {{1,2}} Type 2 locus (both arms horizontal) can cross z = {z4:g} m (both arms horizontal "
+                 f"allows z down to {lowest:.3f} m); {{1,2}} varies by a factor {r12:.1f} inside {inner}")
+    rows.append({"what": f"Fig. 4, z = {z4:g} m: {{1,2}} varies quickly, {{1,3}} smoothly",
                  "paper": "{1,2} steep near a singularity; {1,3} smooth",
-                 "project": f"inside r = 0.6 m: {{1,2}} {_mm(f12['inner_min_m'])} to {_mm(f12['inner_max_m'])} mm, "
+                 "project": f"inside {inner}: {{1,2}} {_mm(f12['inner_min_m'])} to {_mm(f12['inner_max_m'])} mm, "
                             f"{{1,3}} {_mm(f13['inner_min_m'])} to {_mm(f13['inner_max_m'])} mm; over the whole "
                             f"reachable plane {{1,3}} reaches {_mm(f13['max_m'])} mm at the reach boundary",
-                 "agrees": f12["inner_max_m"] / f12["inner_min_m"] > f13["inner_max_m"] / f13["inner_min_m"],
-                 "reason": "the {1,2} Type 2 locus (both arms horizontal) does not cross z = -0.85 m with the stated "
-                           "geometry (both arms horizontal puts the platform at z >= -0.825 m), so {1,2} varies by a factor 3 but has no peak in this "
-                           "plane; {1,3} is flat inside the workspace and grows only at its edge, where leg 1 or 3 "
-                           "reaches a Type 1 configuration (any set observing that leg does)."})
+                 "agrees": r12 > r13,
+                 "reason": f"{locus}; {{1,3}} varies by a factor {r13:.1f} inside {inner} and grows only at the edge "
+                           f"of the workspace (to {_mm(f13['max_m'])} mm), where leg 1 or 3 reaches a Type 1 "
+                           "configuration (any set observing that leg does)."})
     return rows
 
 
-def _sim2_reason(legs: str, b: dict, paper: float) -> str:
-    base = ("white noise per sample is averaged by the loop (bandwidth lambda = 5 rad/s against 1 kHz sampling), "
-            "leaving microns; a constant error inside the 0.01 deg cone is not averaged, and its worst case is the "
-            "eq. 21 bound, which the bias runs approach from below. ")
-    if legs == "13":
-        return base + ("The paper's 0.22 mm is the eq. 21 bound (0.224 mm), which a bias in the worst direction "
-                       "reaches and white noise cannot: the paper's noise behaved like a bias.")
-    if legs == "1234":
-        return base + ("The paper's 0.15 mm is below the bound, as a typical bias is; observing all four legs "
-                       "also lowers the median error below that of {1,3}.")
-    return base + ("The paper's 1.6 mm is 2.7 times the eq. 21 bound of the stated geometry: near the {1,2} "
-                   "singularity the error depends strongly on the geometry, as for the Sim. 1 mode above.")
+def _sim2_reason(legs: str, rep: dict, b: dict, paper: float, loop: dict, bias: dict) -> str:
+    ratio_max = b["max_m"] / b["eq21_bound_m"]
+    below = (f"which the bias runs stay below (their largest is {100 * ratio_max:.0f} % of it)" if ratio_max <= 1
+             else f"which a bias run exceeds ({100 * ratio_max:.0f} % of it: the loop is not linear that far)")
+    base = (f"white noise per sample is averaged by the loop (bandwidth lambda = {loop['lambda_per_s']:g} 1/s "
+            f"against {1 / loop['period_s']:g} Hz sampling), leaving {_mm(rep['final_error_m'])} mm; a constant "
+            f"error inside the {loop['noise_angle_deg']:g} deg cone is not averaged, and its worst case is the "
+            f"eq. 21 bound, {below}. ")
+    ratio = paper / b["eq21_bound_m"]
+    paper_mm = f"{1e3 * paper:g} mm"
+    if abs(ratio - 1) <= SAME_AS_BOUND:
+        return base + (f"The paper's {paper_mm} is the eq. 21 bound ({_mm(b['eq21_bound_m'])} mm), which a bias in "
+                       "the worst direction reaches and white noise cannot: the paper's noise behaved like a bias.")
+    if ratio < 1:
+        text = (f"The paper's {paper_mm} is below the bound ({100 * ratio:.0f} % of it), as a typical bias is")
+        if legs == "1234" and b["median_m"] < bias["13"]["median_m"]:
+            text += "; observing all four legs also lowers the median error below that of {1,3}"
+        return base + text + "."
+    text = (f"The paper's {paper_mm} is {ratio:.1f} times the eq. 21 bound of the stated geometry: no error inside "
+            "the cone causes it here")
+    if legs == "12":
+        text += "; near the {1,2} singularity the error depends strongly on the geometry, as for the Sim. 1 mode above"
+    return base + text + "."
 
 
 #: the figures the report shows: (caption, path relative to the output folder)
@@ -219,7 +282,8 @@ def markdown(r: dict, figure_prefix: str = "", origin: str = "") -> str:
     """The report as Markdown; ``figure_prefix`` is prepended to the figure paths."""
     lines = ["# Reproduction of the paper's section V", "",
              f"Generated by `cosim paper` (cosim/analysis/reproduction.py) from the shipped scenarios{origin}. "
-             "Every number below comes from a co-simulation log or from the kinematics; none is typed in.", "",
+             "Every number below comes from a co-simulation log or from the kinematics; none is typed in but "
+             "the paper's own.", "",
              "| quantity | paper | project | agrees | why it differs |", "|---|---|---|---|---|"]
     for row in r["table"]:
         lines.append(f"| {row['what']} | {row['paper']} | {row['project']} | "
