@@ -42,6 +42,7 @@ def cosimulation_check(start, goal, *, trajectory: str = "step", trajectory_time
             "controller_period": float(controller_period), **(extra or {})}
     if trajectory == "line":
         base["trajectory_time"] = float(trajectory_time)
+    from_mapping({**base, "legs": [1, 3]})       # a bad duration or tolerance is refused now, not after steps 1-3
 
     def check(legs) -> SimulationCheck:
         s = from_mapping({**base, "legs": list(legs)}, name="select_legs_" + "".join(map(str, legs)))

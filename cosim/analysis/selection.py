@@ -41,8 +41,9 @@ import numpy as np
 
 from cosim.analysis._text import mm, point_mm
 from cosim.analysis.metrics import sign_changes
+from cosim import ranges
 from cosim.errors import CosimError, InputError
-from cosim.kinematics import (ALL_LEG_SETS, DEFAULT_GEOMETRY, format_legs, hidden_forward_kinematics,
+from cosim.kinematics import (ALL_LEG_SETS, DEFAULT_GEOMETRY, check_position, format_legs, hidden_forward_kinematics,
                               interaction_matrices, inverse_kinematics, leg_directions, max_position_error,
                               mode_indicator, parse_legs, reachable, stack)
 
@@ -149,8 +150,8 @@ def _reference(start, goal, trajectory: str, trajectory_time: float, geometry):
         return lambda t: u_goal, 0.0
     if trajectory != "line":
         raise InputError(f"trajectory must be 'step' or 'line', got {trajectory!r}")
-    if not trajectory_time > 0:
-        raise InputError(f"trajectory time must be positive, got {trajectory_time!r} s")
+    trajectory_time = ranges.Range("trajectory time", "s", 0.0, ranges.DURATION.high,
+                                   low_open=True).check(trajectory_time)
 
     def u_d(t):
         frac = min(max(t / trajectory_time, 0.0), 1.0)
@@ -187,9 +188,10 @@ def ideal_closed_loop(start, goal, legs, *, trajectory: str = "step", trajectory
     from cosim.control.law import SIGMA_THRESHOLD, control_law
     legs = parse_legs(legs)
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    if not (math.isfinite(lam) and lam > 0):
-        raise InputError(f"lambda must be positive, got {lam!r}")
+    lam = ranges.GAIN.check(lam)
     u_d, t_ref = _reference(start, goal, trajectory, trajectory_time, geometry)
+    if t_ref > 0:    # the RK4 takes ten steps per time constant 1 / lambda: a long line is many steps
+        ranges.LINE_TIME_CONSTANTS.check(lam * t_ref, "lambda x trajectory time")
     dt = 0.1 / lam if dt is None else float(dt)
     t_max = t_ref + 50.0 / lam if t_max is None else float(t_max)
     sigma_t = SIGMA_THRESHOLD if sigma_threshold is None else sigma_threshold
@@ -374,15 +376,16 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
     Parameters
     ----------
     start, goal : array_like, shape (3,)
-        Platform positions (m); both must be reachable.
+        Platform positions (m); both below the base and in reach (cosim.kinematics.check_position).
     phi_rad : float
-        Cone half-angle of the direction errors for eq. 21 (rad).
+        Cone half-angle of the direction errors for eq. 21 (rad), in (0, 10] degrees.
     trajectory : "step" or "line"
         Reference of the ideal closed loop (and of the simulation).
     trajectory_time : float
-        Duration of the line (s).
+        Duration of the line (s), up to 600 s and 200 time constants 1 / lambda
+        (cosim.ranges.LINE_TIME_CONSTANTS: the ideal loop's RK4 takes ten steps per time constant).
     lam : float
-        Gain lambda (1/s).
+        Gain lambda (1/s), 0.001 to 1000.
     dt : float, optional
         RK4 step of the ideal loop (s), default 0.1 / lam.
     leg_sets : iterable of leg sets
@@ -395,13 +398,16 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
     -------
     Selection
     """
-    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    for name, P in (("start", start), ("goal", goal)):
-        if P.shape != (3,) or not np.all(np.isfinite(P)):
-            raise InputError(f"{name} must be three finite coordinates (m), got {P!r}")
-        inverse_kinematics(P, geometry)             # UnreachablePoseError names the leg
-    if not (math.isfinite(phi_rad) and 0 < phi_rad < math.pi / 2):
-        raise InputError(f"phi must be in (0, 90) degrees, got {math.degrees(phi_rad)!r}")
+    start = check_position(start, "start", geometry)      # below the base, in reach: else one line
+    goal = check_position(goal, "goal", geometry)
+    phi_rad = ranges.CONE_HALF_ANGLE.check(phi_rad)
+    lam = ranges.GAIN.check(lam)
+    if trajectory == "line":
+        trajectory_time = ranges.Range("trajectory time", "s", 0.0, ranges.DURATION.high,
+                                       low_open=True).check(trajectory_time)
+        ranges.LINE_TIME_CONSTANTS.check(lam * trajectory_time, "lambda x trajectory time")
+    elif trajectory != "step":
+        raise InputError(f"trajectory must be 'step' or 'line', got {trajectory!r}")
     sets = [assess_leg_set(start, goal, legs, phi_rad=phi_rad, trajectory=trajectory,
                            trajectory_time=trajectory_time, lam=lam, sigma_threshold=sigma_threshold, dt=dt,
                            geometry=geometry) for legs in dict.fromkeys(parse_legs(s) for s in leg_sets)]

@@ -118,7 +118,12 @@ def check_position(P, what: str = "platform position", geometry: Geometry = DEFA
         raise InputError(f"{what} must be three numbers (x, y, z) in m, got {len(p.ravel())}")
     if not np.all(np.isfinite(p)):
         raise InputError(f"{what} must be three finite numbers (x, y, z) in m, got {_coords(p)} m")
-    inverse_kinematics(p, geometry)          # below the base, in reach: else UnreachablePoseError
+    try:
+        inverse_kinematics(p, geometry)      # below the base, in reach: else UnreachablePoseError
+    except UnreachablePoseError as exc:
+        if what == "platform position":
+            raise
+        raise UnreachablePoseError(f"{what}: {exc}") from None
     return p
 
 

@@ -7,6 +7,8 @@ import pytest
 from cosim.analysis.selection import (SimulationCheck, ideal_closed_loop, select_legs, selection_summary,
                                       straight_path_check)
 from cosim.cli import main
+from cosim.errors import UnreachablePoseError
+from cosim.kinematics import inverse_kinematics
 from tests.analysis.conftest import GOAL, START, other_mode
 
 
@@ -46,8 +48,26 @@ def test_a_sign_change_of_one_pair_does_not_discard_a_triple(paper):
 def test_the_straight_path_check_samples_both_ends():
     check = straight_path_check(START, GOAL, (1, 3), n=11)
     assert check.s[0] == 0 and check.s[-1] == 1 and check.first_unreachable_s is None
-    leaving = straight_path_check((0.3, 0.3, -0.7), (-0.3, -0.3, -0.7), (1, 3), n=101)
-    assert leaving.first_unreachable_s is None or 0 < leaving.first_unreachable_s < 1
+
+
+def test_a_path_between_reachable_ends_that_leaves_the_workspace_is_caught():
+    # near the base the workspace is not convex: a chord between two far points passes out of reach
+    start, goal = np.array([0.8, 0.0, -0.2]), np.array([-0.8, 0.0, -0.2])
+    leaving = straight_path_check(start, goal, (1, 3), n=201)
+
+    def out_of_reach(s):
+        try:
+            inverse_kinematics(start + s * (goal - start))
+            return False
+        except UnreachablePoseError:
+            return True
+    assert not out_of_reach(0.0) and not out_of_reach(1.0) and out_of_reach(0.5)
+    low, high = 0.0, 0.5           # the first exit, by bisection on the inverse kinematics
+    for _ in range(50):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if out_of_reach(mid) else (mid, high)
+    assert leaving.first_unreachable_s is not None
+    assert high <= leaving.first_unreachable_s < high + 1 / 200      # the first sample past the exit
 
 
 def test_the_ideal_loop_with_a_line_reference_ends_where_the_step_does():
