@@ -134,7 +134,7 @@ def trajectory_figure(report, data, outdir: Path, pdf: bool = False):
     modes = [m.position for m in report.modes]
     mm = 1e3
     fig = _figure(3.9)
-    grid = fig.add_gridspec(1, 2, width_ratios=(1.2, 1.0))
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.25, 1.0), wspace=0.12)   # room for the 3D z label
     ax3 = fig.add_subplot(grid[0], projection="3d")
     ax2 = fig.add_subplot(grid[1])
     ax3.plot(*(path * mm).T, color="0.3", linewidth=1.0, label="platform path")
@@ -146,11 +146,21 @@ def trajectory_figure(report, data, outdir: Path, pdf: bool = False):
     for k, X in enumerate(modes):
         ax3.scatter(*(X * mm), marker="^", s=50, facecolors="none", edgecolors="k", depthshade=False,
                     label="hidden-robot solutions (#k)" if k == 0 else None)
-        ax3.text(*(X * mm), f"  #{k + 1}", fontsize=7)
+    # solutions closer than a few percent of the drawing share one label (at the goal of Sim. 1, {1,2}
+    # the two are 2 mm apart on a 400 mm path: their labels were drawn on top of each other)
+    span = max(np.ptp(np.vstack([path, start, goal, final] + [np.atleast_2d(X) for X in modes]), axis=0).max(),
+               1e-3)
+    for group in _close_groups(modes, 0.04 * span):
+        X = np.mean([modes[k] for k in group], axis=0)
+        ax3.text(*(X * mm), "  " + ", ".join(f"#{k + 1}" for k in group), fontsize=7)
     ax3.set_xlabel("x (mm)")
     ax3.set_ylabel("y (mm)")
-    ax3.set_zlabel("z (mm)")
-    ax3.set_box_aspect(None, zoom=0.82)           # room for the axis labels
+    ax3.set_zlabel("z (mm)", labelpad=8)          # clear of the tick labels
+    from matplotlib.ticker import MaxNLocator
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax3.tick_params(axis="z", pad=6)
+    ax3.set_box_aspect(None, zoom=0.8)            # room for the axis labels
     ax3.set_title("(a) path in the base frame")
     ax3.legend(loc="upper left", fontsize=7)
 
@@ -193,6 +203,16 @@ def trajectory_figure(report, data, outdir: Path, pdf: bool = False):
                    "label,x_m,y_m,z_m\n" + "".join(f"{name},{X[0]:.10g},{X[1]:.10g},{X[2]:.10g}\n"
                                                     for name, X in labelled))
     return "Platform trajectory (fig. 6)", images, [csv, pts]
+
+
+def _close_groups(points, within: float) -> list[list[int]]:
+    """Indices of points grouped with every point within ``within`` of one already in the group."""
+    groups: list[list[int]] = []
+    for k, X in enumerate(points):
+        near = [g for g in groups if any(np.linalg.norm(np.asarray(points[j]) - X) <= within for j in g)]
+        merged = [k] + [j for g in near for j in g]
+        groups = [g for g in groups if g not in near] + [sorted(merged)]
+    return sorted(groups)
 
 
 @_styled
@@ -250,10 +270,20 @@ def actuators_figure(report, data, outdir: Path, pdf: bool = False):
             _leg_line(axes[1], tc, np.degrees(cmd[:, leg - 1]), leg, leg in report.legs)
     axes[0].set_ylabel("angle q_i (deg)")
     axes[1].set_ylabel("command q̇_cmd,i (deg/s)")
-    axes[2].set_ylabel("drive torque τ_i (N m)")
     axes[2].set_xlabel("time t (s)")
-    axes[0].set_title(f"Actuators — {_run_title(report)}")
-    axes[0].legend(loc="best", ncol=2)
+    fig.suptitle(f"Actuators — {_run_title(report)}", fontsize=9)
+    # one legend for the three panels, below them: inside a panel it hid two of the curves
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=4)
+    clip = clipped_limits(tau)
+    if clip is None:
+        axes[2].set_ylabel("drive torque τ_i (N m)")
+    else:
+        # a start-up spike (150 N m against a few N m of gravity load) flattened every other curve
+        axes[2].set_ylim(*clip)
+        axes[2].set_ylabel("drive torque τ_i (N m, clipped)")
+        k, leg = np.unravel_index(np.argmax(np.abs(tau)), tau.shape)
+        axes[2].set_title(f"scale clipped to the central 99 % of the samples; peak {tau[k, leg]:.0f} N m (leg {leg + 1}) at "
+                          f"t = {t[k]:.3f} s, beyond the scale", fontsize=8, loc="left")
     stem = outdir / "actuators"
     images = _save(fig, stem, pdf)
     tables.append(write_csv(stem.with_name("actuators_plant.csv"),
@@ -265,6 +295,25 @@ def actuators_figure(report, data, outdir: Path, pdf: bool = False):
                                 [("t_s", tc)] + [(f"qdot_cmd_{i}_rad_s", cmd[:, i - 1]) for i in range(1, 5)],
                                 comment=f"controller: commanded rates, every {cstride} controller sample(s)"))
     return "Actuator angles, commands and torques", images, tables
+
+
+def clipped_limits(values: np.ndarray, keep: float = 0.99, spread: float = 3.0) -> tuple[float, float] | None:
+    """y limits for a series whose few extreme samples would flatten the rest, or None.
+
+    The limits hold the central ``keep`` fraction of the samples with a 30 % margin; they are
+    returned only when the whole range is more than ``spread`` times theirs (a spike, not a
+    smooth transient). ``values``: any shape, NaN ignored.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return None
+    lo, hi = np.quantile(v, [(1 - keep) / 2, (1 + keep) / 2])
+    pad = 0.3 * max(hi - lo, 1e-9 + 1e-3 * max(abs(lo), abs(hi)))
+    lo, hi = float(lo - pad), float(hi + pad)
+    if v.max() - v.min() <= spread * (hi - lo):
+        return None
+    return lo, hi
 
 
 def run_figures(report, data, outdir, pdf: bool = False) -> list[tuple[str, list[Path], list[Path]]]:
