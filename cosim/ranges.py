@@ -19,7 +19,8 @@ GAIN (lambda)              0.001 to 1000 1/s   a loop time constant from 1 ms to
 PERIOD                     1e-6 to 10 s        from far below any camera's frame time to far beyond the loop's
                                                stability limit (0.4 s at lambda = 5)
 PLANT_TIMESTEP             1e-5 to 0.01 s      MuJoCo's loop closure holds at 0.5 ms; 10 us is 50 times finer
-SERVO_TIME_CONSTANT        0 to 10 s           0 is ideal drives; the plant's is 4.4 ms
+SERVO_TIME_CONSTANT        0, or 1e-6 to 10 s  0 is ideal drives; the plant's is 4.4 ms; below 1 us the matrix
+                                               exponential of the discretisation overflows
 BAND (settling)            0 to 100 % (open)   a fraction of the initial error: 100 % or more is settled at t = 0
 CONE_HALF_ANGLE (phi)      0 to 10 deg         eq. 21 is a first-order bound for small direction errors; 10 deg
                                                (0.17 rad) is beyond any calibrated camera, 90 deg is no cone
@@ -127,7 +128,8 @@ class Range:
 GAIN = Range("gain lambda", "1/s", 1e-3, 1e3)
 PERIOD = Range("sample period", "s", 1e-6, 10.0)
 PLANT_TIMESTEP = Range("plant timestep", "s", 1e-5, 0.01)
-SERVO_TIME_CONSTANT = Range("servo time constant", "s", 0.0, 10.0)
+#: a positive servo time constant; 0 (ideal drives) is valid too (cosim.sweep.model.check_loop)
+SERVO_TIME_CONSTANT = Range("servo time constant", "s", 1e-6, 10.0)
 BAND = Range("settling band", "", 0.0, 1.0, low_open=True, high_open=True, shown_scale=100.0, shown_unit="%")
 CONE_HALF_ANGLE = Range("cone half-angle phi", "rad", 0.0, math.radians(10.0), low_open=True,
                         shown_scale=180.0 / math.pi, shown_unit="deg")

@@ -22,7 +22,8 @@ def _register_predict(subparsers) -> None:
     p.add_argument("--period", type=finite_float, required=True, help="sample period (s), 1e-6 to 10")
     p.add_argument("--latency", type=finite_float, default=0.0, help="computation delay (s), 0 <= L < period")
     p.add_argument("--servo-time-constant", type=finite_float, default=None,
-                   help="velocity-servo time constant (s), 0 to 10; default: the plant's measured value")
+                   help="velocity-servo time constant (s), 0 (ideal drives) or 1e-6 to 10; default: the plant's "
+                        "measured value")
     p.add_argument("--band", type=finite_float, default=0.02,
                    help="settling band as a fraction of the initial error, above 0 and below 1; default 0.02")
     add_json(p)

@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cosim import ranges
+from cosim.errors import InputError
 
 #: most samples of the simulated response; a longer horizon is sampled every m-th period (see predict)
 MAX_RESPONSE_SAMPLES = 200_000
@@ -67,12 +68,17 @@ def check_loop(lam: float, period_s: float, latency_s: float, servo_time_constan
     """The loop's parameters as floats, each inside its range (cosim.ranges), else an InputError.
 
     lambda 0.001 to 1000 1/s, period 1e-6 to 10 s, latency from 0 up to (not
-    including) the period, servo time constant 0 to 10 s.
+    including) the period, servo time constant 0 (ideal drives) or 1e-6 to 10 s.
     """
     lam = ranges.GAIN.check(lam)
     period_s = ranges.PERIOD.check(period_s)
     latency_s = ranges.latency(latency_s, period_s)
-    servo_time_constant_s = ranges.SERVO_TIME_CONSTANT.check(servo_time_constant_s)
+    if servo_time_constant_s != 0:
+        try:
+            servo_time_constant_s = ranges.SERVO_TIME_CONSTANT.check(servo_time_constant_s)
+        except InputError as exc:
+            raise InputError(f"{exc} (or 0 for ideal drives)") from None
+    servo_time_constant_s = float(servo_time_constant_s)
     return lam, period_s, latency_s, servo_time_constant_s
 
 
