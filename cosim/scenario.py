@@ -18,7 +18,7 @@ controller_period      sample period of the controller (s)                  [1e-
 latency                computation delay of the controller (s)              [0, period), k x step   0.0
 plant_timestep         MuJoCo timestep (s)                                  [1e-5, 0.01]            0.0005
 trajectory             "step" (goal at once) or "line" (straight line)                              "step"
-trajectory_time        time to travel the line (s)                          as duration             duration/2
+trajectory_time        time to travel the line (s)                          (0, duration]           duration/2
 noise.kind             "none", "white" (per sample) or "constant" (per run)                         "none"
 noise.angle_deg        half-angle of the direction error cone (deg)         [0, 10]                 0.0
 noise.seed             seed of the noise generator                          [0, 2^63 - 1]           0
@@ -186,9 +186,9 @@ def _nest(flat: dict) -> dict:
         for p in parts[:-1]:
             d = d.setdefault(p, {})
             if not isinstance(d, dict):     # "noise = 3" and "noise.kind = ..." together
-                raise ScenarioError(f"scenario key {p} is given both as a value and as a table ({key})")
+                raise ScenarioError(f"scenario key {p!r} is given both as a value and as a table ({key!r})")
         if isinstance(d.get(parts[-1]), dict) and not isinstance(v, dict):
-            raise ScenarioError(f"scenario key {key} is given both as a table and as a value")
+            raise ScenarioError(f"scenario key {key!r} is given both as a table and as a value")
         d[parts[-1]] = v
     return out
 
@@ -270,8 +270,9 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
     fault = {k[6:]: v for k, v in flat.items() if k.startswith("fault.")}
     rest = {k: v for k, v in flat.items() if not (k.startswith("plant.") or k.startswith("fault."))}
     unknown = sorted(set(rest) - set(_KEYS)) + sorted(f"fault.{k}" for k in set(fault) - set(_FAULT_KEYS))
-    if unknown:
-        raise ScenarioError(f"unknown scenario key(s) {', '.join(unknown)}; valid: {', '.join(SCENARIO_KEYS)}")
+    if unknown:     # a quoted TOML key may hold a newline: shown escaped, the message stays one line
+        shown = ", ".join(k if k.isprintable() and k.strip() else repr(k) for k in unknown)
+        raise ScenarioError(f"unknown scenario key(s) {shown}; valid: {', '.join(SCENARIO_KEYS)}")
     missing = [k for k in _REQUIRED if k not in rest]
     if missing:
         raise ScenarioError(f"scenario lacks required key(s) {', '.join(missing)}")
@@ -343,6 +344,10 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
     if s.duration_ns < s.period_ns:
         raise ScenarioError(f"duration {plain(s.duration)} s is shorter than one controller period "
                             f"({plain(s.controller_period)} s)")
+    if s.trajectory_time is not None and s.trajectory_time > s.duration:
+        # the line's reference is tabulated at every period up to trajectory_time: beyond the run it is waste
+        raise ScenarioError(f"trajectory_time {plain(s.trajectory_time)} s must be at most the duration "
+                            f"{plain(s.duration)} s")
     for key, P in (("start", s.start), ("goal", s.goal)):
         try:
             check_position(P)

@@ -109,6 +109,8 @@ def test_files_that_are_not_utf8_text_are_refused_in_one_line(tmp_path):
      r"^fault.value must be a number"),
     ({"fault.target": 3, "fault.input": "u[1,1]", "fault.time": 0.5}, r"^fault.target must be a name"),
     ({"engine": ["auto"]}, r"^engine must be one of auto, compiled, python"),
+    ({"trajectory": "line", "trajectory_time": 5.0}, r"^trajectory_time 5 s must be at most the duration 1 s$"),
+    ({"a\nb": 1}, r"^unknown scenario key\(s\) 'a\\nb'; valid: start"),       # a quoted TOML key, found by fuzzing
 ])
 def test_every_number_has_a_range_and_messages_show_plain_numbers(change, message):
     with pytest.raises(ScenarioError, match=message) as caught:
@@ -135,7 +137,7 @@ def test_a_key_given_as_a_value_and_as_a_table_is_refused(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('start = [0.1, 0.04, -0.93]\ngoal = [0, -0.25, -0.7]\nlegs = [1, 3]\nduration = 1.0\n'
                     'noise = 3\n')
-    with pytest.raises(ScenarioError, match="noise is given both as a value and as a table"):
+    with pytest.raises(ScenarioError, match="'noise' is given both as a value and as a table"):
         scenario.load(path, ["noise.kind=white"])
     with pytest.raises(ScenarioError, match="a scenario is a table of keys, got list"):
         scenario.from_mapping([1, 2])
