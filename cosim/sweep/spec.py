@@ -63,6 +63,8 @@ FILE_KEYS = ("base", "name", "set", "grid", "points")
 LIST_VALUED = ("legs", "start", "goal")
 #: keys the sweep sets itself
 RESERVED = ("output",)
+#: most points a sweep may have (the shipped one has 120)
+MAX_POINTS = 10_000
 
 
 @dataclass(frozen=True)
@@ -190,6 +192,9 @@ def from_mapping(data: dict, *, base_dir=".", name: str = "sweep", path: Path | 
     except ScenarioError:
         base_fixed = base
 
+    n_points = len(listed or [{}]) * math.prod(len(v) for v in grid.values())
+    if n_points > MAX_POINTS:       # expanding and validating them alone would take minutes
+        raise ScenarioError(f"{where}: {n_points} points ([[points]] x [grid]); a sweep runs at most {MAX_POINTS}")
     combos = list(itertools.product(*grid.values())) if grid else [()]
     out = []
     for listed_point in (listed or [{}]):

@@ -121,3 +121,10 @@ def test_a_relative_controller_fmu_is_made_absolute(tmp_path, monkeypatch):
     sw = spec.load(write(tmp_path, '[set]\ncontroller_fmu = "other.fmu"\n[grid]\nlambda = [5.0]\n'))
     assert Path(sw.points[0].scenario.controller_fmu) == tmp_path / "other.fmu"
     assert math.isclose(sw.points[0].scenario.lam, 5.0)
+
+
+def test_a_sweep_of_too_many_points_is_refused_before_it_is_expanded(tmp_path):
+    values = ", ".join(str(2.0 + k / 100) for k in range(100))
+    path = write(tmp_path, f"[grid]\nlambda = [{values}]\nnoise.seed = [{', '.join(map(str, range(101)))}]\n")
+    with pytest.raises(ScenarioError, match="10100 points .*; a sweep runs at most 10000"):
+        spec.load(path)
