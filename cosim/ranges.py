@@ -22,8 +22,10 @@ PLANT_TIMESTEP             1e-5 to 0.01 s      MuJoCo's loop closure holds at 0.
 SERVO_TIME_CONSTANT        0, or 1e-6 to 10 s  0 is ideal drives; the plant's is 4.4 ms; below 1 us the matrix
                                                exponential of the discretisation overflows
 BAND (settling)            0 to 100 % (open)   a fraction of the initial error: 100 % or more is settled at t = 0
-CONE_HALF_ANGLE (phi)      0 to 10 deg         eq. 21 is a first-order bound for small direction errors; 10 deg
-                                               (0.17 rad) is beyond any calibrated camera, 90 deg is no cone
+CONE_HALF_ANGLE (phi)      1e-6 to 10 deg      eq. 21 is a first-order bound for small direction errors; 10 deg
+                                               (0.17 rad) is beyond any calibrated camera, 90 deg is no cone;
+                                               no camera resolves a micro-degree (and a map's log colour
+                                               scale underflows at 1e-300 deg)
 NOISE_ANGLE                0 to 10 deg         the same cone for the simulated measurement noise (0: none)
 DURATION                   0 to 600 s          150 times the paper's 4 s runs (about 0.5 GB of log); longer
                                                runs need an explicit flag (``cosim run --long``)
@@ -131,7 +133,7 @@ PLANT_TIMESTEP = Range("plant timestep", "s", 1e-5, 0.01)
 #: a positive servo time constant; 0 (ideal drives) is valid too (cosim.sweep.model.check_loop)
 SERVO_TIME_CONSTANT = Range("servo time constant", "s", 1e-6, 10.0)
 BAND = Range("settling band", "", 0.0, 1.0, low_open=True, high_open=True, shown_scale=100.0, shown_unit="%")
-CONE_HALF_ANGLE = Range("cone half-angle phi", "rad", 0.0, math.radians(10.0), low_open=True,
+CONE_HALF_ANGLE = Range("cone half-angle phi", "rad", math.radians(1e-6), math.radians(10.0),
                         shown_scale=180.0 / math.pi, shown_unit="deg")
 NOISE_ANGLE = Range("noise half-angle", "rad", 0.0, math.radians(10.0), shown_scale=180.0 / math.pi,
                     shown_unit="deg")

@@ -20,8 +20,8 @@ def test_angles_are_refused_in_degrees():
     assert type(caught.value) is ScenarioError
     assert str(caught.value) == "noise.angle_deg must be from 0 to 10 deg, got 1e+06 deg"
     assert ranges.CONE_HALF_ANGLE.check(math.radians(10.0)) == pytest.approx(math.radians(10.0))
-    for bad in (0.0, math.radians(90.0), -1e-3):
-        with pytest.raises(InputError, match="cone half-angle phi must be above 0 and at most 10 deg"):
+    for bad in (0.0, math.radians(1e-300), math.radians(90.0), -1e-3):    # 1e-300 deg: found by the fuzz test
+        with pytest.raises(InputError, match="cone half-angle phi must be from 1e-06 to 10 deg"):
             ranges.CONE_HALF_ANGLE.check(bad)
 
 

@@ -147,7 +147,7 @@ def accuracy_map(leg_sets, z: float, phi_rad: float = math.radians(0.01), grid: 
         Height of the plane (m, base frame), below the base and above the
         lowest reach (:func:`check_plane`).
     phi_rad : float
-        Cone half-angle of each observed direction's error (rad), in (0, 10]
+        Cone half-angle of each observed direction's error (rad), from 1e-6 to 10
         degrees (cosim.ranges.CONE_HALF_ANGLE).
     grid : int
         Points along each axis, 2 to 2001.

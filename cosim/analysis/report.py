@@ -339,7 +339,7 @@ def analyze_log(path, outdir=None, *, pdf: bool = False, figures: bool = True,
     figures : bool
         Write the figures (PNG + CSV data); False writes only the report.
     phi_deg : float, optional
-        Cone half-angle for eq. 21 (deg), above 0 and at most 10.
+        Cone half-angle for eq. 21 (deg), 1e-6 to 10.
 
     The output directory is checked (made) before the log is analysed.
 

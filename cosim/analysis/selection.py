@@ -378,7 +378,7 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
     start, goal : array_like, shape (3,)
         Platform positions (m); both below the base and in reach (cosim.kinematics.check_position).
     phi_rad : float
-        Cone half-angle of the direction errors for eq. 21 (rad), in (0, 10] degrees.
+        Cone half-angle of the direction errors for eq. 21 (rad), 1e-6 to 10 degrees.
     trajectory : "step" or "line"
         Reference of the ideal closed loop (and of the simulation).
     trajectory_time : float

@@ -190,7 +190,7 @@ def max_position_error(P, legs, phi_rad: float, geometry: Geometry = DEFAULT_GEO
         Observed legs.
     phi_rad : float
         Half-angle of the cone each observed direction may lie in (rad), in
-        (0, 10] degrees (cosim.ranges.CONE_HALF_ANGLE: eq. 21 is a first-order
+        [1e-6, 10] degrees (cosim.ranges.CONE_HALF_ANGLE: eq. 21 is a first-order
         bound for small errors); outside it an InputError.
     strict : bool
         If False, unreachable positions give NaN instead of raising.

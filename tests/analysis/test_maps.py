@@ -84,7 +84,7 @@ def test_a_plane_outside_the_workspace_says_where_the_workspace_is(tmp_path, cap
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"phi_rad": np.radians(90.0)}, "cone half-angle phi must be above 0 and at most 10 deg, got 90 deg"),
+    ({"phi_rad": np.radians(90.0)}, "cone half-angle phi must be from 1e-06 to 10 deg, got 90 deg"),
     ({"grid": 10 ** 6}, "grid must be a whole number of points from 2 to 2001"),
     ({"extent": 1e9}, r"extent must be a half-width above 0 and at most 1.501 m"),
 ])

@@ -52,8 +52,8 @@ def test_accuracy_json():
     (["ik", "0", "0", "0.5"], "(0.0000, 0.0000, 0.5000) m is not below the base"),
     (["modes", "0", "0", "0.5", "--legs", "1,2"], "is not below the base"),
     (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "1e6"],
-     "cone half-angle phi must be above 0 and at most 10 deg, got 1e+06 deg"),
-    (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "90"], "at most 10 deg, got 90 deg"),
+     "cone half-angle phi must be from 1e-06 to 10 deg, got 1e+06 deg"),
+    (["accuracy", "0", "-0.3", "-0.85", "--legs", "1,3", "--phi-deg", "90"], "to 10 deg, got 90 deg"),
 ])
 def test_bad_input_is_one_line_and_status_2(args, message):
     r = cosim(*args)

@@ -129,6 +129,6 @@ def test_paper_simulation2_goal_ranks_13_over_12():
 @pytest.mark.parametrize("phi_deg", [0.0, -0.01, 90.0, 1e6, float("nan")])
 def test_the_cone_half_angle_is_a_small_positive_angle(phi_deg):
     # sin(phi) of 1e6 degrees is negative: without the range, a "maximal error" below zero
-    with pytest.raises(InputError, match="cone half-angle phi must be above 0 and at most 10 deg"):
+    with pytest.raises(InputError, match="cone half-angle phi must be from 1e-06 to 10 deg"):
         max_position_error([0.0, -0.3, -0.85], (1, 3), np.radians(phi_deg))
     assert max_position_error([0.0, -0.3, -0.85], (1, 3), np.radians(10.0)) > 0
