@@ -40,7 +40,8 @@ def legs_type(text: str) -> tuple[int, ...]:
 
 def add_pose(parser: argparse.ArgumentParser, what: str = "platform position") -> None:
     for axis in "XYZ":
-        parser.add_argument(axis, type=finite_float, help=f"{axis.lower()} of the {what} (m, base frame)")
+        below = "; below the base, Z < 0" if axis == "Z" else ""
+        parser.add_argument(axis, type=finite_float, help=f"{axis.lower()} of the {what} (m, base frame{below})")
 
 
 def add_json(parser: argparse.ArgumentParser) -> None:

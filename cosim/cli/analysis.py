@@ -23,7 +23,7 @@ def register(subparsers) -> None:
     p.add_argument("--pdf", action="store_true", help="also write each figure as PDF")
     p.add_argument("--no-figures", action="store_true", help="write only report.md and report.json")
     p.add_argument("--phi-deg", type=positive_float,
-                   help="cone half-angle for eq. 21 (deg; default: the scenario's noise angle, else 0.01)")
+                   help="cone half-angle for eq. 21 (deg, 1e-6 to 10; default: the scenario's noise angle, else 0.01)")
     add_json(p)
     p.set_defaults(handler=_analyze)
 
@@ -36,11 +36,13 @@ def register(subparsers) -> None:
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--legs", type=legs_type, help="observed legs, e.g. 1,2")
     which.add_argument("--all", action="store_true", help="all 11 leg sets side by side (shared colour scale)")
-    p.add_argument("--z", type=finite_float, default=-0.85, help="height of the plane (m; default -0.85, the paper's)")
-    p.add_argument("--phi-deg", type=positive_float, default=0.01, help="cone half-angle (deg; default 0.01)")
+    p.add_argument("--z", type=finite_float, default=-0.85,
+                   help="height of the plane (m, from -1.189 up to 0, below the base; default -0.85, the paper's)")
+    p.add_argument("--phi-deg", type=positive_float, default=0.01, help="cone half-angle (deg, 1e-6 to 10; default 0.01)")
     p.add_argument("--grid", type=_grid_type, default=201, help="points along each axis (default 201)")
     p.add_argument("--extent", type=positive_float,
-                   help="half-width of the square about the z axis (m; default: the reachable part of the plane)")
+                   help="half-width of the square about the z axis (m, at most 1.501; default: the reachable part "
+                        "of the plane)")
     p.add_argument("-o", "--output", metavar="DIR", default=".", help="output directory (default: .)")
     p.add_argument("--pdf", action="store_true", help="also write the figure as PDF")
     add_json(p)
@@ -58,19 +60,21 @@ def register(subparsers) -> None:
     p.add_argument("--goal", nargs=3, type=finite_float, required=True, metavar=("X", "Y", "Z"),
                    help="goal position (m)")
     p.add_argument("--phi-deg", type=positive_float, default=0.01,
-                   help="cone half-angle of the direction errors for eq. 21 (deg; default 0.01)")
+                   help="cone half-angle of the direction errors for eq. 21 (deg, 1e-6 to 10; default 0.01)")
     p.add_argument("--trajectory", choices=("step", "line"), default="step", help="reference (default step)")
     p.add_argument("--trajectory-time", type=positive_float, default=2.0,
-                   help="duration of the line reference (s; default 2)")
-    p.add_argument("--lambda", dest="lam", type=positive_float, default=5.0, help="gain (1/s; default 5)")
+                   help="duration of the line reference (s; default 2; lambda x time at most 200)")
+    p.add_argument("--lambda", dest="lam", type=positive_float, default=5.0,
+                   help="gain (1/s, 0.001 to 1000; default 5)")
     p.add_argument("--sets", nargs="+", type=legs_type, metavar="LEGS",
                    help="candidate leg sets, e.g. --sets 1,2 1,3 (default: all 11)")
     p.add_argument("--simulate", action="store_true",
                    help="step 4: co-simulate the best set (MuJoCo plant + controller FMU) and go down the ranking "
                         "until one converges")
-    p.add_argument("--duration", type=positive_float, default=4.0, help="simulated time with --simulate (s; default 4)")
+    p.add_argument("--duration", type=positive_float, default=4.0,
+                   help="simulated time with --simulate (s, at most 600; default 4)")
     p.add_argument("--tolerance", type=positive_float, default=1e-4,
-                   help="final error that counts as converged with --simulate (m; default 1e-4)")
+                   help="final error that counts as converged with --simulate (m, at most 1; default 1e-4)")
     add_json(p)
     p.set_defaults(handler=_select_legs)
 

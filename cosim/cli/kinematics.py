@@ -30,7 +30,7 @@ def register(subparsers) -> None:
     add_pose(p)
     p.add_argument("--legs", type=legs_type, required=True, help="observed legs, e.g. 1,3")
     p.add_argument("--phi-deg", type=positive_float, default=0.01,
-                   help="cone half-angle in degrees (default 0.01, the paper's)")
+                   help="cone half-angle in degrees, 1e-6 to 10 (default 0.01, the paper's)")
     add_json(p)
     p.set_defaults(handler=_accuracy)
 
