@@ -15,7 +15,8 @@ translates. Why each bound is where it is:
 =========================  ==================  =================================================================
 range                      valid (SI)          why
 =========================  ==================  =================================================================
-GAIN (lambda)              0.001 to 1000 1/s   a loop time constant from 1 ms to 17 min; the paper uses 5
+GAIN (lambda)              0.001 to 1e4 1/s    a loop time constant from 0.1 ms to 17 min; the paper uses 5, and
+                                               lambda T = 10 at 1 ms is far into instability (divergence tests)
 PERIOD                     1e-6 to 10 s        from far below any camera's frame time to far beyond the loop's
                                                stability limit (0.4 s at lambda = 5)
 PLANT_TIMESTEP             1e-5 to 0.01 s      MuJoCo's loop closure holds at 0.5 ms; 10 us is 50 times finer
@@ -127,7 +128,7 @@ class Range:
         return v
 
 
-GAIN = Range("gain lambda", "1/s", 1e-3, 1e3)
+GAIN = Range("gain lambda", "1/s", 1e-3, 1e4)
 PERIOD = Range("sample period", "s", 1e-6, 10.0)
 PLANT_TIMESTEP = Range("plant timestep", "s", 1e-5, 0.01)
 #: a positive servo time constant; 0 (ideal drives) is valid too (cosim.sweep.model.check_loop)

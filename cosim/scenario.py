@@ -13,7 +13,7 @@ start, goal            platform positions [x, y, z] (m)                     belo
 legs                   observed legs, e.g. [1, 3]                           2 to 4 of 1..4          required
 duration               simulated time (s)                                   (0, 600]; more with     required
                                                                             ``cosim run --long``
-lambda                 control gain (1/s)                                   [0.001, 1000]           5.0
+lambda                 control gain (1/s)                                   [0.001, 1e4]            5.0
 controller_period      sample period of the controller (s)                  [1e-6, 10], k x step    0.001
 latency                computation delay of the controller (s)              [0, period), k x step   0.0
 plant_timestep         MuJoCo timestep (s)                                  [1e-5, 0.01]            0.0005
@@ -30,8 +30,8 @@ scene_rate             rate of the 3D scene in the log (Hz)                 (0, 
 output                 log path (relative to the working directory)                                 logs/NAME.mcap
 engine                 "auto", "compiled" or "python" (cosim.master.compiled)                       "auto"
 plant.<name>           a plant parameter (cosim.plant.PlantParams)          checked by the plant    —
-fault.target/input/    inject a bad value into an input from a time:        time in [0, duration];  —
-  time/value/mode        e.g. target = "controller", input = "u[1,1]"       value any number
+fault.target/input/    inject a bad value into an input from a time:        time >= 0 s (past the   —
+  time/value/mode        e.g. target = "controller", input = "u[1,1]"       end: never); any value
 =====================  ===================================================  ======================  ===========
 
 Unknown keys, missing required keys, values of the wrong type or out of their
@@ -409,7 +409,7 @@ def _check_fault(fault: dict, duration: float) -> None:
     for k in ("target", "input"):
         if not (isinstance(fault[k], str) and fault[k].strip()):
             raise ScenarioError(f"fault.{k} must be a name (a string), got {fault[k]!r}")
-    _number(fault["time"], "fault.time", ranges.Range("fault time", "s", 0.0, duration))
+    _number(fault["time"], "fault.time", ranges.Range("fault time", "s", 0.0, LONGEST_S))   # beyond the run: never fires
     if "value" in fault and (isinstance(fault["value"], bool) or not isinstance(fault["value"], (int, float))):
         raise ScenarioError(f"fault.value must be a number (nan and inf are allowed: they are faults), "
                             f"got {fault['value']!r}")

@@ -42,7 +42,7 @@ def in_range(s: scenario.Scenario) -> None:
     assert 0 < s.trajectory_seconds <= s.duration or s.trajectory_time is None
     assert s.trajectory in ("step", "line") and s.fmi_version in (2, 3) and 0 <= s.noise_seed < 2 ** 63
     if s.fault:
-        assert 0 <= float(s.fault["time"]) <= s.duration
+        assert 0 <= float(s.fault["time"]) <= scenario.LONGEST_S
 
 
 def check_mapping(data) -> None:

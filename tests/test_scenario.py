@@ -42,7 +42,7 @@ def test_defaults_overrides_and_integer_time(tmp_path):
     ({"controller_period": 0.0012}, "not an integer multiple of plant_timestep"),
     ({"latency": 0.001}, "latency 0.001 s must be at least 0 and below controller_period"),
     ({"latency": 0.00025}, "latency .* not an integer multiple of plant_timestep"),
-    ({"lambda": -1}, r"lambda must be from 0.001 to 1000 1/s, got -1 1/s"),
+    ({"lambda": -1}, r"lambda must be from 0.001 to 10000 1/s, got -1 1/s"),
     ({"noise.kind": "pink"}, "noise.kind must be one of none, white, constant"),
     ({"trajectory": "spline"}, "trajectory must be 'step' or 'line'"),
     ({"duration": "long"}, "duration must be a number"),
@@ -90,7 +90,7 @@ def test_files_that_are_not_utf8_text_are_refused_in_one_line(tmp_path):
 
 @pytest.mark.parametrize("change, message", [
     ({"noise.angle_deg": 1e6}, r"^noise.angle_deg must be from 0 to 10 deg, got 1e\+06 deg$"),
-    ({"lambda": 1e300}, r"^lambda must be from 0.001 to 1000 1/s, got 1e\+300 1/s$"),
+    ({"lambda": 1e300}, r"^lambda must be from 0.001 to 10000 1/s, got 1e\+300 1/s$"),
     ({"controller_period": 1e3}, r"^controller_period must be from 1e-06 to 10 s, got 1000 s$"),
     ({"plant_timestep": 1e-9}, r"^plant_timestep must be from 1e-05 to 0.01 s"),
     ({"tolerance": 5.0}, r"^tolerance must be above 0 and at most 1 m, got 5 m$"),
@@ -103,8 +103,8 @@ def test_files_that_are_not_utf8_text_are_refused_in_one_line(tmp_path):
     ({"start": [1e308, 0.0, -0.7]}, r"^start: platform position \(1e\+308, 0.0000, -0.7000\) m is out of reach"),
     ({"fault.target": "controller", "fault.input": "u[1,1]", "fault.time": "x"},
      r"^fault.time must be a number, got 'x'$"),
-    ({"fault.target": "controller", "fault.input": "u[1,1]", "fault.time": 5.0},
-     r"^fault.time must be from 0 to 1 s, got 5 s$"),
+    ({"fault.target": "controller", "fault.input": "u[1,1]", "fault.time": -5.0},
+     r"^fault.time must be from 0 to 1e\+09 s, got -5 s$"),
     ({"fault.target": "controller", "fault.input": "u[1,1]", "fault.time": 0.5, "fault.value": "big"},
      r"^fault.value must be a number"),
     ({"fault.target": 3, "fault.input": "u[1,1]", "fault.time": 0.5}, r"^fault.target must be a name"),

@@ -385,7 +385,7 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
         Duration of the line (s), up to 600 s and 200 time constants 1 / lambda
         (cosim.ranges.LINE_TIME_CONSTANTS: the ideal loop's RK4 takes ten steps per time constant).
     lam : float
-        Gain lambda (1/s), 0.001 to 1000.
+        Gain lambda (1/s), 0.001 to 10000.
     dt : float, optional
         RK4 step of the ideal loop (s), default 0.1 / lam.
     leg_sets : iterable of leg sets

@@ -65,7 +65,7 @@ def register(subparsers) -> None:
     p.add_argument("--trajectory-time", type=positive_float, default=2.0,
                    help="duration of the line reference (s; default 2; lambda x time at most 200)")
     p.add_argument("--lambda", dest="lam", type=positive_float, default=5.0,
-                   help="gain (1/s, 0.001 to 1000; default 5)")
+                   help="gain (1/s, 0.001 to 10000; default 5)")
     p.add_argument("--sets", nargs="+", type=legs_type, metavar="LEGS",
                    help="candidate leg sets, e.g. --sets 1,2 1,3 (default: all 11)")
     p.add_argument("--simulate", action="store_true",

@@ -18,7 +18,7 @@ def _register_predict(subparsers) -> None:
                                           "zero-order hold at the period, the latency, and the plant's velocity "
                                           "servo. Prints stability, spectral radius, damping and settling time.")
     p.add_argument("--lambda", dest="lam", type=finite_float, default=5.0,
-                   help="gain (1/s), 0.001 to 1000; default 5")
+                   help="gain (1/s), 0.001 to 10000; default 5")
     p.add_argument("--period", type=finite_float, required=True, help="sample period (s), 1e-6 to 10")
     p.add_argument("--latency", type=finite_float, default=0.0, help="computation delay (s), 0 <= L < period")
     p.add_argument("--servo-time-constant", type=finite_float, default=None,

@@ -67,7 +67,7 @@ class Prediction:
 def check_loop(lam: float, period_s: float, latency_s: float, servo_time_constant_s: float):
     """The loop's parameters as floats, each inside its range (cosim.ranges), else an InputError.
 
-    lambda 0.001 to 1000 1/s, period 1e-6 to 10 s, latency from 0 up to (not
+    lambda 0.001 to 10000 1/s, period 1e-6 to 10 s, latency from 0 up to (not
     including) the period, servo time constant 0 (ideal drives) or 1e-6 to 10 s.
     """
     lam = ranges.GAIN.check(lam)
@@ -124,7 +124,7 @@ def predict(lam: float, period_s: float, latency_s: float = 0.0, servo_time_cons
     Parameters
     ----------
     lam : float
-        Gain lambda (1/s), 0.001 to 1000.
+        Gain lambda (1/s), 0.001 to 10000.
     period_s, latency_s : float
         Sample period (1e-6 to 10 s) and computation delay (0 <= latency < period).
     servo_time_constant_s : float, optional

@@ -47,8 +47,8 @@ def test_bad_arguments():
     ({"period_s": 1e300}, r"sample period must be from 1e-06 to 10 s, got 1e\+300 s"),
     ({"band": 2.0}, r"settling band must be above 0 and below 100 %, got 200 %"),
     ({"band": 0.0}, r"settling band must be above 0"),
-    ({"lam": 1e9}, r"gain lambda must be from 0.001 to 1000 1/s, got 1e\+09 1/s"),
-    ({"lam": float("nan")}, r"gain lambda must be from 0.001 to 1000 1/s, got NaN"),
+    ({"lam": 1e9}, r"gain lambda must be from 0.001 to 10000 1/s, got 1e\+09 1/s"),
+    ({"lam": float("nan")}, r"gain lambda must be from 0.001 to 10000 1/s, got NaN"),
     ({"latency_s": 0.03}, r"latency must be at least 0 and below 0.02 s, got 0.03 s"),
     ({"servo_time_constant_s": -1.0}, r"servo time constant must be from 1e-06 to 10 s, got -1 s \(or 0 for ideal"),
     ({"servo_time_constant_s": 2.6e-191}, r"from 1e-06 to 10 s, got 2.6e-191 s"),    # found by the fuzz test

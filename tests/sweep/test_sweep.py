@@ -195,10 +195,10 @@ def test_bad_command_lines_are_one_line_and_status_2(sweep_file, tmp_path, capsy
         assert status_of(["sweep", *argv]) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err
-    monkeypatch.setattr("cosim.sweep.runner.CONNECT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr("cosim.sweep.runner.PROBE_TIMEOUT_S", 1.0)
     assert status_of(["sweep", str(sweep_file), "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
-    assert "cannot connect to the Dask scheduler at 'tcp://127.0.0.1:9'" in err and len(err.strip().splitlines()) == 1
+    assert "cannot connect to the Dask scheduler at tcp://127.0.0.1:9: " in err and len(err.strip().splitlines()) == 1
 
 
 def status_of(argv) -> int:
