@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cosim.cli._common import add_json, finite_float, positive_float, print_json, table
+from cosim.cli._common import add_json, finite_float, print_json, table
 
 
 def register(subparsers) -> None:

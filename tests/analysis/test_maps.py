@@ -75,7 +75,7 @@ def test_a_plane_outside_the_workspace_says_where_the_workspace_is(tmp_path, cap
         with pytest.raises(InputError, match=rf"z = {z:g} m is reachable: it is not below the base; the platform "
                                              rf"works from z = {lowest:.3f} m up to \(not including\) the base"):
             accuracy_map((1, 2), z)
-    with pytest.raises(InputError, match=rf"z = -1.2 m is reachable: it is below the lowest reach"):
+    with pytest.raises(InputError, match=r"z = -1.2 m is reachable: it is below the lowest reach"):
         reach_extent(-1.2)
     assert reach_extent(lowest + 0.01) > 0            # just above the lowest point: a small disc
     assert main(["accuracy-map", "--legs", "1,2", "--z", "5", "-o", str(tmp_path), "--grid", "3"]) == 2
