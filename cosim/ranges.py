@@ -28,8 +28,9 @@ CONE_HALF_ANGLE (phi)      1e-6 to 10 deg      eq. 21 is a first-order bound for
                                                no camera resolves a micro-degree (and a map's log colour
                                                scale underflows at 1e-300 deg)
 NOISE_ANGLE                0 to 10 deg         the same cone for the simulated measurement noise (0: none)
-DURATION                   0 to 600 s          150 times the paper's 4 s runs (about 0.5 GB of log); longer
-                                               runs need an explicit flag (``cosim run --long``)
+DURATION                   0 to 600 s          150 times the paper's 4 s runs (about 0.4 GB of log, 0.7 MB per
+                                               simulated second); longer runs need an explicit flag
+                                               (``cosim run --long``)
 TOLERANCE                  0 to 1 m            the whole workspace is about 1 m across
 SIGMA_THRESHOLD            0 to 10 1/m         sigma_min of M^T is 0.004 to 2 1/m over the workspace
 SCENE_RATE                 0 to 1000 Hz        a viewer needs 30 Hz; the plant runs at 2 kHz
