@@ -32,7 +32,8 @@ DURATION                   0 to 600 s          150 times the paper's 4 s runs (a
                                                simulated second); longer runs need an explicit flag
                                                (``cosim run --long``)
 TOLERANCE                  0 to 1 m            the whole workspace is about 1 m across
-SIGMA_THRESHOLD            0 to 10 1/m         sigma_min of M^T is 0.004 to 2 1/m over the workspace
+SIGMA_THRESHOLD            0 to 10 1/m         sigma_min of M^T is at most about 2 1/m (3000 sampled poses, all
+                                               11 leg sets): 10 would damp everywhere; the default is 0.001
 SCENE_RATE                 0 to 1000 Hz        a viewer needs 30 Hz; the plant runs at 2 kHz
 LINE_TIME_CONSTANTS        0 to 200            lambda times a line reference's duration in the ideal loop of
                                                ``select-legs`` (its RK4 takes 10 steps per time constant)
