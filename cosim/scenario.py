@@ -5,52 +5,59 @@ gain, sample period and latency, the plant's timestep, the duration, the
 reference trajectory, the measurement noise and the output log. Keys (SI
 units; ``noise.*``, ``plant.*``, ``fault.*`` may also be written as tables):
 
-=====================  ========================================================  ===========
-key                    meaning                                                   default
-=====================  ========================================================  ===========
-start, goal            platform positions [x, y, z] (m)                          required
-legs                   observed legs, e.g. [1, 3]                                required
-duration               simulated time (s)                                        required
-lambda                 control gain (1/s)                                        5.0
-controller_period      sample period of the controller (s)                       0.001
-latency                computation delay of the controller, 0 <= L < period (s)  0.0
-plant_timestep         MuJoCo timestep, the plant FMU's communication step (s)  0.0005
-trajectory             "step" (goal at once) or "line" (straight line)           "step"
-trajectory_time        time to travel the line (s)                               duration/2
-noise.kind             "none", "white" (per sample) or "constant" (per run)      "none"
-noise.angle_deg        half-angle of the direction error cone (deg)              0.0
-noise.seed             seed of the noise generator                               0
-tolerance              final position error that counts as converged (m)         1e-4
-sigma_threshold        damping threshold of the controller (1/m)                 FMU default
-fmi_version            2 or 3: which build of the project's FMUs                  2
-controller_fmu         path of another controller FMU with the same variables   project's
-plant_fmu              path of another plant FMU with the same variables        project's
-measurement_fmu        path of another measurement FMU with the same variables  project's
-scene_rate             rate of the 3D scene in the log (Hz)                      30
-output                 log path (relative to the working directory)              logs/NAME.mcap
-engine                 "auto", "compiled" or "python" (cosim.master.compiled)    "auto"
-algorithm              "gauss-seidel" or "jacobi": how values cross at a point  "gauss-seidel"
-                         (cosim.master.system; jacobi is libcosim's coupling)
-plant.<name>           a parameter of the plant FMU (docs/plant.md), e.g.        —
-                         plant.servo_kv = 80, plant.eq_solref = [0.001, 1]
-limits.<signal>        [low, high] a signal must stay in, else the run stops     the workspace box,
-                         as diverged, e.g. "limits.plant.residual" = [0, 1e-3]    residual, tilt
-fault.target/input/    inject a bad value into an input from a time:             —
-  time/value/mode        e.g. target = "controller", input = "u[1,1]"
-=====================  ========================================================  ===========
+=====================  ===================================================  ======================  ===========
+key                    meaning                                              valid (cosim.ranges)    default
+=====================  ===================================================  ======================  ===========
+start, goal            platform positions [x, y, z] (m)                     below the base (z < 0)  required
+                                                                            and in reach
+legs                   observed legs, e.g. [1, 3]                           2 to 4 of 1..4          required
+duration               simulated time (s)                                   (0, 600]; more with     required
+                                                                            ``cosim run --long``
+lambda                 control gain (1/s)                                   [0.001, 1e4]            5.0
+controller_period      sample period of the controller (s)                  [1e-6, 10], k x step    0.001
+latency                computation delay of the controller (s)              [0, period), k x step   0.0
+plant_timestep         MuJoCo timestep, the plant FMU's communication       [1e-5, 0.01]            0.0005
+                         step (s)
+trajectory             "step" (goal at once) or "line" (straight line)                              "step"
+trajectory_time        time to travel the line (s)                          (0, duration]           duration/2
+noise.kind             "none", "white" (per sample) or "constant" (per run)                         "none"
+noise.angle_deg        half-angle of the direction error cone (deg)         [0, 10]                 0.0
+noise.seed             seed of the noise generator                          [0, 2^63 - 1]           0
+tolerance              final position error that counts as converged (m)    (0, 1]                  1e-4
+sigma_threshold        damping threshold of the controller (1/m)            (0, 10]                 FMU default
+fmi_version            2 or 3: which build of the project's FMUs                                    2
+controller_fmu         path of another controller FMU with the same variables                       project's
+plant_fmu              path of another plant FMU with the same variables                            project's
+measurement_fmu        path of another measurement FMU with the same variables                      project's
+scene_rate             rate of the 3D scene in the log (Hz)                 (0, 1000]               30
+output                 log path (relative to the working directory)                                 logs/NAME.mcap
+engine                 "auto", "compiled" or "python" (cosim.master.compiled)                       "auto"
+algorithm              "gauss-seidel" or "jacobi": how values cross at a                            "gauss-seidel"
+                         point (cosim.master.system; jacobi is libcosim's)
+plant.<name>           a parameter of the plant FMU (docs/plant.md), e.g.   checked by the plant    —
+                         plant.servo_kv = 80, plant.eq_solref = [0.001, 1]    FMU's variable table
+limits.<signal>        [low, high] a signal must stay in, else the run      low <= high             the workspace box,
+                         stops as diverged, e.g.                                                    residual, tilt
+                         "limits.plant.residual" = [0, 1e-3]
+fault.target/input/    inject a bad value into an input from a time:        time >= 0 s (past the   —
+  time/value/mode        e.g. target = "controller", input = "u[1,1]"       end: never); any value
+=====================  ===================================================  ======================  ===========
 
-Unknown keys, missing required keys, values of the wrong type, unreachable
-start or goal, a leg set of one or unknown legs, and periods that do not fit
-the plant timestep are all ScenarioErrors naming the key and what is valid.
+Unknown keys, missing required keys, values of the wrong type or out of their
+range, unreachable start or goal, a leg set of one or unknown legs, and
+periods that do not fit the plant timestep are all ScenarioErrors naming the
+key and what is valid, in the file's units, with plain numbers.
 """
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from cosim import ranges
 from cosim.errors import InputError, ScenarioError
+from cosim.ranges import plain
 
 NS = 1_000_000_000
 
@@ -64,6 +71,11 @@ DEFAULT_LIMITS = {
     "plant.residual": (0.0, 1e-3, "loop-closure constraints blew up"),
     "plant.tilt": (0.0, math.radians(5.0), "platform rotated"),
 }
+
+#: largest TOML file read (bytes): the shipped ones are under 4 kB
+MAX_TOML_BYTES = 10_000_000
+#: longest duration even for a long run (s): times are int64 nanoseconds (up to 9.2e9 s)
+LONGEST_S = 1e9
 
 
 @dataclass(frozen=True)
@@ -198,32 +210,55 @@ def _nest(flat: dict) -> dict:
         d = out
         for p in parts[:-1]:
             d = d.setdefault(p, {})
+            if not isinstance(d, dict):     # "noise = 3" and "noise.kind = ..." together
+                raise ScenarioError(f"scenario key {p!r} is given both as a value and as a table ({key!r})")
+        if isinstance(d.get(parts[-1]), dict) and not isinstance(v, dict):
+            raise ScenarioError(f"scenario key {key!r} is given both as a table and as a value")
         d[parts[-1]] = v
     return out
 
 
 def read_toml(path, what: str = "scenario") -> tuple[str, dict]:
-    """(text, parsed) of a TOML file; a missing, unreadable or invalid file is a ScenarioError."""
+    """(text, parsed) of a TOML file; a missing, unreadable, non-UTF-8 or invalid file is a ScenarioError.
+
+    TOML files are UTF-8 (the TOML specification); a Latin-1 file or a binary
+    one is refused with the offset of the first byte that is not UTF-8. A
+    UTF-8 byte-order mark, which some editors write, is accepted.
+    """
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_TOML_BYTES + 1)     # not all of /dev/zero
     except FileNotFoundError:
         raise ScenarioError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{what} {path} is a directory, not a TOML file") from None
     except OSError as exc:
         raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
+    if len(raw) > MAX_TOML_BYTES:
+        raise ScenarioError(f"{what} {path} is larger than {MAX_TOML_BYTES // 1_000_000} MB; scenario, sweep and "
+                            "system files are short TOML texts")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {path} is not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
+                            f"{exc.start}); TOML files must be UTF-8") from None
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{what} {path} is not valid TOML: {exc}") from None
 
 
-def load(path, overrides=()) -> Scenario:
-    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values)."""
+def load(path, overrides=(), *, max_duration_s: float | None = ranges.DURATION.high) -> Scenario:
+    """Read and validate a scenario file; ``overrides`` are "key=value" strings (TOML values).
+
+    ``max_duration_s``: see :func:`from_mapping` (None for a long run).
+    """
     path = Path(path)
     text, data = read_toml(path)
     flat = _flatten(data)
     flat.update(parse_overrides(overrides))
-    return from_mapping(_nest(flat), name=path.stem, source=text)
+    return from_mapping(_nest(flat), name=path.stem, source=text, max_duration_s=max_duration_s)
 
 
 def parse_overrides(overrides) -> dict:
@@ -240,12 +275,21 @@ def parse_overrides(overrides) -> dict:
     return out
 
 
-def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Scenario:
-    """Validate a nested mapping of scenario keys."""
-    from cosim.kinematics import inverse_kinematics, parse_legs
+def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
+                 max_duration_s: float | None = ranges.DURATION.high) -> Scenario:
+    """Validate a nested mapping of scenario keys.
+
+    Every number must lie in its range (module docstring, cosim.ranges);
+    ``duration`` and ``trajectory_time`` at most ``max_duration_s`` (default
+    600 s, a limit that catches a mistyped duration; None: up to LONGEST_S,
+    what the integer nanosecond time base holds).
+    """
+    from cosim.kinematics import check_position, parse_legs
     from cosim.master.execution import ENGINES
     from cosim.models.directions import KINDS as NOISE_KINDS
 
+    if not isinstance(data, dict):
+        raise ScenarioError(f"a scenario is a table of keys, got {type(data).__name__}")
     flat = _flatten(data)
     plant = _plant_parameters({k[6:]: v for k, v in flat.items() if k.startswith("plant.")})
     fault = {k[6:]: v for k, v in flat.items() if k.startswith("fault.")}
@@ -253,8 +297,9 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
     limits.update(_limits({k[7:]: v for k, v in flat.items() if k.startswith("limits.")}))
     rest = {k: v for k, v in flat.items() if not k.startswith(("plant.", "fault.", "limits."))}
     unknown = sorted(set(rest) - set(_KEYS)) + sorted(f"fault.{k}" for k in set(fault) - set(_FAULT_KEYS))
-    if unknown:
-        raise ScenarioError(f"unknown scenario key(s) {', '.join(unknown)}; valid: {', '.join(SCENARIO_KEYS)}")
+    if unknown:     # a quoted TOML key may hold a newline: shown escaped, the message stays one line
+        shown = ", ".join(k if k.isprintable() and k.strip() else repr(k) for k in unknown)
+        raise ScenarioError(f"unknown scenario key(s) {shown}; valid: {', '.join(SCENARIO_KEYS)}")
     missing = [k for k in _REQUIRED if k not in rest]
     if missing:
         raise ScenarioError(f"scenario lacks required key(s) {', '.join(missing)}")
@@ -270,62 +315,76 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "") -> Sce
         v["legs"] = parse_legs(v["legs"])
     except InputError as exc:
         raise ScenarioError(str(exc)) from None
-    for key, attr, low, strict in (("duration", "duration", 0.0, True), ("lambda", "lam", 0.0, True),
-                                   ("controller_period", "controller_period", 0.0, True),
-                                   ("plant_timestep", "plant_timestep", 0.0, True),
-                                   ("latency", "latency", 0.0, False), ("tolerance", "tolerance", 0.0, True),
-                                   ("noise.angle_deg", "noise_angle_deg", 0.0, False),
-                                   ("scene_rate", "scene_rate", 0.0, True),
-                                   ("trajectory_time", "trajectory_time", 0.0, True),
-                                   ("sigma_threshold", "sigma_threshold", 0.0, True)):
+    duration_range = replace(ranges.DURATION, high=LONGEST_S if max_duration_s is None
+                             else min(float(max_duration_s), LONGEST_S))
+    for key, attr, valid in (("lambda", "lam", ranges.GAIN),
+                             ("controller_period", "controller_period", ranges.PERIOD),
+                             ("plant_timestep", "plant_timestep", ranges.PLANT_TIMESTEP),
+                             ("tolerance", "tolerance", ranges.TOLERANCE),
+                             ("scene_rate", "scene_rate", ranges.SCENE_RATE),
+                             ("trajectory_time", "trajectory_time", duration_range),
+                             ("sigma_threshold", "sigma_threshold", ranges.SIGMA_THRESHOLD)):
         if attr in v:
-            v[attr] = _number(v[attr], key, low, strict)
+            v[attr] = _number(v[attr], key, valid)
+    if "duration" in v:
+        v["duration"] = _duration(v["duration"], duration_range)
+    if "latency" in v:
+        v["latency"] = _number(v["latency"], "latency", ranges.Range("latency", "s", 0.0, ranges.PERIOD.high))
+    if "noise_angle_deg" in v:
+        angle = _number(v["noise_angle_deg"], "noise.angle_deg", ranges.Range("", "deg", -math.inf, math.inf))
+        ranges.NOISE_ANGLE.check(math.radians(angle), "noise.angle_deg", error=ScenarioError)
+        v["noise_angle_deg"] = angle
     if "noise_seed" in v:
         v["noise_seed"] = _integer(v["noise_seed"], "noise.seed")
+        if not 0 <= v["noise_seed"] < 2 ** 63:
+            raise ScenarioError(f"noise.seed must be a whole number from 0 to 2^63 - 1, got {v['noise_seed']}")
     if "fmi_version" in v:
         v["fmi_version"] = _integer(v["fmi_version"], "fmi_version")
         if v["fmi_version"] not in (2, 3):
             raise ScenarioError(f"fmi_version must be 2 or 3, got {v['fmi_version']}")
     for key, attr in (("output", "output"), ("controller_fmu", "controller_fmu"), ("plant_fmu", "plant_fmu"),
                       ("measurement_fmu", "measurement_fmu")):
-        if attr in v and not isinstance(v[attr], str):
+        if attr in v and not (isinstance(v[attr], str) and v[attr].strip() and "\0" not in v[attr]):
             raise ScenarioError(f"{key} must be a path string, got {v[attr]!r}")
-    if v.get("trajectory", "step") not in ("step", "line"):
+    if not _one_of(v.get("trajectory", "step"), ("step", "line")):
         raise ScenarioError(f"trajectory must be 'step' or 'line', got {v['trajectory']!r}")
     from cosim.master.system import ALGORITHMS
-    if v.get("algorithm", "gauss-seidel") not in ALGORITHMS:
-        raise ScenarioError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {v['algorithm']!r}")
-    if v.get("engine", "auto") not in ENGINES:
-        raise ScenarioError(f"engine must be one of {', '.join(ENGINES)}, got {v['engine']!r}")
-    if v.get("noise_kind", "none") not in NOISE_KINDS:
-        raise ScenarioError(f"noise.kind must be one of {', '.join(NOISE_KINDS)}, got {v['noise_kind']!r}")
+    for key, attr, choices, default in (("engine", "engine", ENGINES, "auto"),
+                                        ("noise.kind", "noise_kind", NOISE_KINDS, "none"),
+                                        ("algorithm", "algorithm", ALGORITHMS, "gauss-seidel")):
+        if not _one_of(v.get(attr, default), choices):
+            raise ScenarioError(f"{key} must be one of {', '.join(choices)}, got {v[attr]!r}")
     s = Scenario(name=name, plant=plant, fault=fault, limits=limits, source=source, **v)
 
     # time base: everything on integer ns, the controller grid on the plant's
     for key, seconds in (("plant_timestep", s.plant_timestep), ("controller_period", s.controller_period),
                          ("latency", s.latency), ("duration", s.duration)):
         if seconds and abs(_ns(seconds) - seconds * NS) > 1e-3:
-            raise ScenarioError(f"{key} = {seconds!r} s is not a whole number of nanoseconds")
+            raise ScenarioError(f"{key} = {plain(seconds)} s is not a whole number of nanoseconds")
     if s.period_ns % s.plant_step_ns:
-        raise ScenarioError(f"controller_period {s.controller_period} s is not an integer multiple of "
-                            f"plant_timestep {s.plant_timestep} s; valid periods: k x {s.plant_timestep} s")
+        raise ScenarioError(f"controller_period {plain(s.controller_period)} s is not an integer multiple of "
+                            f"plant_timestep {plain(s.plant_timestep)} s; valid periods: k x "
+                            f"{plain(s.plant_timestep)} s")
     if not s.latency_ns < s.period_ns:
-        raise ScenarioError(f"latency {s.latency} s must be at least 0 and below controller_period "
-                            f"{s.controller_period} s")
+        raise ScenarioError(f"latency {plain(s.latency)} s must be at least 0 and below controller_period "
+                            f"{plain(s.controller_period)} s")
     if s.latency_ns % s.plant_step_ns:
-        raise ScenarioError(f"latency {s.latency} s is not an integer multiple of plant_timestep "
-                            f"{s.plant_timestep} s (the plant only sees a new command at its own steps)")
+        raise ScenarioError(f"latency {plain(s.latency)} s is not an integer multiple of plant_timestep "
+                            f"{plain(s.plant_timestep)} s (the plant only sees a new command at its own steps)")
     if s.duration_ns < s.period_ns:
-        raise ScenarioError(f"duration {s.duration} s is shorter than one controller period")
+        raise ScenarioError(f"duration {plain(s.duration)} s is shorter than one controller period "
+                            f"({plain(s.controller_period)} s)")
+    if s.trajectory_time is not None and s.trajectory_time > s.duration:
+        # the line's reference is tabulated at every period up to trajectory_time: beyond the run it is waste
+        raise ScenarioError(f"trajectory_time {plain(s.trajectory_time)} s must be at most the duration "
+                            f"{plain(s.duration)} s")
     for key, P in (("start", s.start), ("goal", s.goal)):
         try:
-            inverse_kinematics(P)
+            check_position(P)
         except InputError as exc:
             raise ScenarioError(f"{key}: {exc}") from None
     if s.fault:
-        for k in ("target", "input", "time"):
-            if k not in s.fault:
-                raise ScenarioError(f"fault needs fault.target, fault.input and fault.time; missing fault.{k}")
+        _check_fault(s.fault, s.duration)
     return s
 
 
@@ -377,29 +436,64 @@ def _limits(given: dict) -> dict:
 
 
 def _position(value, key):
-    try:
-        P = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{key} must be [x, y, z] in m, got {value!r}") from None
-    if len(P) != 3 or not all(math.isfinite(x) for x in P):
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise ScenarioError(f"{key} must be [x, y, z] in m, got {value!r}")
+    if len(value) != 3 or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in value):
         raise ScenarioError(f"{key} must be three finite numbers [x, y, z] in m, got {value!r}")
+    P = tuple(float(x) for x in value)
+    if not all(math.isfinite(x) for x in P):
+        raise ScenarioError(f"{key} must be three finite numbers [x, y, z] in m, got "
+                            f"[{', '.join(plain(x) for x in P)}]")
     return P
 
 
-def _number(value, key, low, strict):
+def _number(value, key, valid):
+    """A TOML number (int or float, not a boolean or a string) inside ``valid`` (a cosim.ranges.Range)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{key} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value) or value < low or (strict and value == low):
-        relation = ">" if strict else ">="
-        raise ScenarioError(f"{key} must be finite and {relation} {low:g}, got {value!r}")
-    return value
+    return valid.check(value, key, error=ScenarioError)
+
+
+def _duration(value, valid):
+    """The duration (s); beyond the sane limit the message says how to ask for a long run."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"duration must be a number, got {value!r}")
+    v = float(value) if abs(value) < 1e308 else math.inf
+    if not math.isfinite(v):
+        raise ScenarioError(f"duration must be a finite number of seconds, got {plain(v)}")
+    if valid.high < LONGEST_S and v > valid.high:
+        raise ScenarioError(f"duration {plain(v)} s is longer than {plain(valid.high)} s, the limit that catches a "
+                            f"mistyped duration; to run it anyway: cosim run --long (scripts: "
+                            f"cosim.scenario.load(..., max_duration_s=None))")
+    return valid.check(v, "duration", error=ScenarioError)
 
 
 def _integer(value, key):
     if isinstance(value, bool) or not isinstance(value, int):
         raise ScenarioError(f"{key} must be an integer, got {value!r}")
     return value
+
+
+def _one_of(value, choices) -> bool:
+    return isinstance(value, str) and value in choices
+
+
+def _check_fault(fault: dict, duration: float) -> None:
+    """fault.*: who, which input, from when (s, within the run), what value (a number; NaN is a fault too)."""
+    for k in ("target", "input", "time"):
+        if k not in fault:
+            raise ScenarioError(f"fault needs fault.target, fault.input and fault.time; missing fault.{k}")
+    for k in ("target", "input"):
+        if not (isinstance(fault[k], str) and fault[k].strip()):
+            raise ScenarioError(f"fault.{k} must be a name (a string), got {fault[k]!r}")
+    _number(fault["time"], "fault.time", ranges.Range("fault time", "s", 0.0, LONGEST_S))   # beyond the run: never fires
+    if "value" in fault and (isinstance(fault["value"], bool) or not isinstance(fault["value"], (int, float))):
+        raise ScenarioError(f"fault.value must be a number (nan and inf are allowed: they are faults), "
+                            f"got {fault['value']!r}")
+    if "value" in fault and isinstance(fault["value"], int) and abs(fault["value"]) >= 2 ** 1023:
+        raise ScenarioError(f"fault.value {fault['value']} is too large for a float")
+    if not _one_of(fault.get("mode", "set"), ("set", "add")):
+        raise ScenarioError(f"fault.mode must be 'set' or 'add', got {fault['mode']!r}")
 
 
 __all__ = ["Scenario", "SCENARIO_KEYS", "from_mapping", "load", "parse_overrides"]

@@ -76,6 +76,23 @@ _FMU = "fmu = '{fmu}'\nstep = 0.001\n"
      WiringError, "a has no output 'y'; valid: x"),
     ("duration = 1.0\nengine = 'fast'\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
      "engine must be one of"),
+    # types: a constant is Float64, the controller's observe[i] a Boolean parameter, status an Int32 output
+    ("duration = 1.0\n[participants.c]\n" + _FMU + "parameters = {lambda = 'x'}\n", InputError,
+     "c: parameter lambda: a Float64 value must be a number, got 'x'"),
+    ("duration = 1.0\n[participants.c]\n" + _FMU + "parameters = {'observe[1]' = 2}\n", InputError,
+     "must be true or false, got 2"),
+    ("duration = 1.0\nconnections = ['c.status -> d.x']\n[participants.c]\n" + _FMU +
+     "[participants.d]\ntable = {time = [0.0], x = [1.0]}\nstep = 0.001\n", WiringError, "d has no input 'x'"),
+    ("duration = 1.0\nconnections = ['c.status -> e.u[1,1]']\n[participants.c]\n" + _FMU +
+     "[participants.e]\n" + _FMU, WiringError,
+     "connection c.status -> e.u[1,1] (Int32 -> Float64): connects Int32 to Float64; connect ports of one type, "
+     "or name the conversion: '... as Float64'"),
+    ("duration = 1.0\nconnections = ['a.x -> c.u[1,1] as Int32']\n[participants.a]\nconstant = {x = 1.0}\n"
+     "step = 0.001\n[participants.c]\n" + _FMU, WiringError, "names Int32, but the input is Float64"),
+    ("duration = 1.0\nconnections = ['a.x -> c.u[1,1] as Double']\n[participants.a]\nconstant = {x = 1.0}\n"
+     "step = 0.001\n[participants.c]\n" + _FMU, WiringError, "unknown variable type 'Double'"),
+    ("duration = 0.0105\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
+     "duration = 0.0105 s is not a whole number of master steps of 0.001 s; use 0.01 or 0.011"),
 ])
 def test_bad_system_files_are_bad_input(tmp_path, fmus, text, error, fragment):
     path = tmp_path / "bad.toml"

@@ -24,7 +24,9 @@ def register(subparsers) -> None:
 
 def _export(args: argparse.Namespace) -> int:
     from cosim.models import quattro_mjcf      # mujoco loads only for this verb
-
+    from cosim.outputs import output_file
+    if args.output != "-":
+        output_file(args.output, "MJCF file")
     xml = quattro_mjcf.mjcf()
     if args.output == "-":
         sys.stdout.write(xml)
