@@ -35,8 +35,8 @@ the first table::
 
 Each participant has exactly one kind key (``fmu``, ``constant``, ``table``)
 and a ``step``. Unknown keys, a second kind, a missing FMU, an unknown name in
-a connection (the error lists the valid ones) and steps that are not multiples
-of the master step are all bad input. Every output of every participant is
+a connection (the error lists the valid ones), steps that are not multiples
+of the master step and a duration that is not one are all bad input. Every output of every participant is
 recorded (an FMU that ships ``resources/scene.json`` is drawn in 3D, as the
 plant FMU is); every signal is checked for NaN and infinity every 10 ms of
 simulated time, and a non-finite one, or one outside its ``[limits]``, stops the
@@ -246,11 +246,31 @@ def load(path, overrides=()):
 
 def run(path, *, overrides=(), record: bool = True, output=None, progress=None) -> SystemSummary:
     """Run a system file; the summary says how it ended and holds every final output."""
+    system, settings, text = load(path, overrides)
+    return execute(system, settings, source=path, files=[("system.toml", "application/toml", text.encode())],
+                   record=record, output=output, progress=progress)
+
+
+def execute(system, settings: dict, *, source, files=(), record: bool = True, output=None,
+            progress=None) -> SystemSummary:
+    """Run a built system with its monitor and recorder: the one path of system files and SSPs.
+
+    ``settings`` as :func:`load` makes them (duration_ns, engine, limits, output, name, and
+    optionally duration_key: how the file names its duration, for the message when it is off the
+    master step's grid); ``files`` are (name, media type, bytes) attached to the log before each
+    FMU's modelDescription.xml. Terminates every participant when the run cannot start.
+    """
     from cosim.master import Execution
     from cosim.master.monitor import Bound, DivergenceMonitor
-    system, settings, text = load(path, overrides)
     bounds = [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in settings["limits"].items()]
     try:
+        duration_ns, step_ns = settings["duration_ns"], system.master_step_ns
+        if duration_ns % step_ns:
+            # the master would stop at the last whole step before it: a silent cut
+            key = settings.get("duration_key", "duration")
+            raise ScenarioError(f"{key} = {duration_ns * 1e-9:.9g} s is not a whole number of master steps "
+                                f"({step_ns * 1e-9:.9g} s); valid: a multiple, e.g. "
+                                f"{max(1, round(duration_ns / step_ns)) * step_ns * 1e-9:.9g} s")
         observers = [DivergenceMonitor(bounds, every_ns=max(system.master_step_ns, 10_000_000))]
         for b in bounds:
             system.signal(b.participant, b.output)        # a misspelt limit is bad input, before the run
@@ -262,12 +282,12 @@ def run(path, *, overrides=(), record: bool = True, output=None, progress=None) 
     if record:
         from cosim.recording.recorder import Recorder, scene_of
         log = Path(output) if output else settings["output"]
-        attachments = [("system.toml", "application/toml", text.encode())]
+        attachments = list(files)
         for p in system.participants:
             if hasattr(p, "model_description_xml"):
                 attachments.append((f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml()))
         scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
-        metadata = {"system": {"file": str(path), "duration_ns": settings["duration_ns"],
+        metadata = {"system": {"file": str(source), "duration_ns": settings["duration_ns"],
                                "engine": settings["engine"]}}
         try:
             observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene))
