@@ -16,7 +16,7 @@ import sys
 from cosim.errors import CosimError
 
 # verb modules, in the order `cosim --help` lists them
-_MODULES = ["kinematics", "plant", "run", "sweep", "fmu", "analysis", "log", "paper"]
+_MODULES = ["kinematics", "plant", "run", "sweep", "fmu", "ssp", "analysis", "log", "paper"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -11,9 +11,10 @@ def register(subparsers) -> None:
                               description="Run a scenario (TOML): the MuJoCo plant against the controller FMU, "
                                           "every signal recorded to an MCAP log; or a system file (TOML with "
                                           "[participants.NAME] tables: any FMUs, the plant, sources, wired by "
-                                          "name; cosim.systemfile). Exit status 0 when the run "
+                                          "name; cosim.systemfile); or an SSP 1.0/2.0 archive (.ssp), folder "
+                                          "or .ssd (cosim.ssp). Exit status 0 when the run "
                                           "completed, 1 when it stopped on a fault or diverged, 2 on bad input.")
-    p.add_argument("scenario", help="scenario or system file, e.g. scenarios/sim1_legs13.toml")
+    p.add_argument("scenario", help="scenario, system file or SSP, e.g. scenarios/sim1_legs13.toml, sim1.ssp")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (TOML value), e.g. --set legs=[1,2] --set noise.seed=3")
     p.add_argument("-o", "--output", help="log path (default: the scenario's output key)")
@@ -25,10 +26,12 @@ def register(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from cosim import scenario, simulation, systemfile
+    from cosim import scenario, simulation, ssp, systemfile
     overrides = args.set + ([f"engine='{args.engine}'"] if args.engine else [])
+    if ssp.is_ssp(args.scenario):
+        return _run_system(args, overrides, ssp.run)
     if systemfile.is_system_file(scenario.read_toml(args.scenario)[1]):
-        return _run_system(args, overrides)
+        return _run_system(args, overrides, systemfile.run)
     s = scenario.load(args.scenario, overrides)
     bar = _progress_bar(s.duration, enabled=sys.stderr.isatty() and not args.json)
     try:
@@ -49,9 +52,9 @@ def _run(args) -> int:
     return _status(summary)
 
 
-def _run_system(args, overrides) -> int:
-    from cosim import systemfile
-    summary = systemfile.run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output)
+def _run_system(args, overrides, run) -> int:
+    """A system file or an SSP (``run`` is systemfile.run or ssp.run): the same summary."""
+    summary = run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output)
     if args.json:
         print_json(summary.as_json())
     else:
