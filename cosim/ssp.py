@@ -85,6 +85,8 @@ def validate(root, kind: str, version: str, where: str) -> None:
     if not s.validate(doc):
         e = s.error_log.filter_from_errors()[0]
         message = " ".join(e.message.split())
+        for prefix, uri in NS.items():          # {http://ssp-standard.org/...}Connector -> ssd:Connector
+            message = message.replace(f"{{{uri}}}", f"{prefix}:")
         raise ScenarioError(f"{where} is not a valid SSP {version} {kind.upper()} file: line {e.line}: {message}")
 
 
