@@ -106,6 +106,11 @@ def test_libcosim_runs_the_exported_simulation_1_and_ends_where_cosim_run_ends(s
     assert np.linalg.norm(theirs - jacobi) < 1e-9, (theirs, jacobi)
     assert np.linalg.norm(theirs - ours) < 1e-9, (theirs, ours)
     assert np.linalg.norm(theirs - np.array(s.goal)) < s.tolerance     # the bindings reached the FMUs
+    # the same file in both masters with the same coupling: the same numbers, to rounding (the 2e-12 m
+    # to the scenario's own Jacobi run come from the SSP's u_d, start values set before initialisation
+    # where the scenario connects a table after it)
+    same = ssp.run(sim1, record=False, overrides=["algorithm='jacobi'"]).final_outputs["plant"]
+    assert np.linalg.norm(theirs - [same[f"P[{j}]"] for j in (1, 2, 3)]) < 1e-14
 
 
 def test_cosim_run_of_the_export_records_the_scenarios_signals(sim1, tmp_path):
