@@ -597,18 +597,22 @@ def export(path, out, *, fmi_version: int = 2, overrides=()) -> ExportSummary:
 
 
 def write(system, out, *, name: str, duration_ns: int, notes=()) -> ExportSummary:
-    """Write a built System of FMUs and constant tables as an SSP 1.0 archive at ``out``.
+    """Write a built System of FMUs and tables as an SSP 1.0 archive at ``out``.
 
     SSP 1.0 with its FMI 2 type names, because libcosim (and other SSP 1.0 importers) read no
     other; FMI 3 FMUs are described with the same names (Real for Float64, Integer for Int32).
     A table source with one row (a step reference, a system file's ``constant``) becomes start
-    values of the inputs it feeds, bound as parameter values; a table that changes over time has
-    no place in SSP without an FMU to play it, and is refused.
+    values of the inputs it feeds, bound as parameter values. A table that changes over time (a
+    line reference) becomes the project's reference FMU (cosim.models.reference) with the table
+    in its resources, when it has that FMU's outputs; any other is refused.
     """
     from cosim.master.fmu import FMUParticipant
     from cosim.master.sources import TableSource
     notes = list(notes)
     fmus = [p for p in system.participants if isinstance(p, FMUParticipant)]
+    version = int(fmus[0].fmi_version[0]) if fmus else 2
+    # component name -> (model description, FMU path or bytes, step ns)
+    components = {p.name: (p.model_description, p.path, p.step_ns) for p in fmus}
     bound = {p.name: dict(p.parameters) for p in fmus}
     for p in system.participants:
         if isinstance(p, FMUParticipant):
@@ -616,9 +620,12 @@ def write(system, out, *, name: str, duration_ns: int, notes=()) -> ExportSummar
         if not isinstance(p, TableSource):
             raise ScenarioError(f"participant {p.name} ({type(p).__name__}) is not an FMU; SSP holds FMUs only")
         if len(p.times_ns) > 1:
-            raise ScenarioError(f"participant {p.name} is a table that changes over time (a line trajectory); "
-                                "SSP has no tables, and an FMU that plays one is not built yet: export a step "
-                                "reference, or wire a table FMU in a system file")
+            md, data = _table_fmu(p, version)
+            components[p.name] = (md, data, p.step_ns)
+            bound[p.name] = {}
+            notes.append(f"{p.name}: a table that changes over time, shipped in the project's reference FMU "
+                         f"(resources/{p.name}.fmu, its rows in resources/reference.txt inside it)")
+            continue
         fed = set()
         for c in system.connections:
             if c.source == p.name:
@@ -630,31 +637,29 @@ def write(system, out, *, name: str, duration_ns: int, notes=()) -> ExportSummar
         notes.append(f"{p.name}: its values are bound as start values of the inputs it fed"
                      + (f"; its unconnected outputs ({_names(unused)}) are not exported" if unused else ""))
 
-    names = {p.name for p in fmus}
-    connections = [c for c in system.connections if c.source in names and c.target in names]
+    connections = [c for c in system.connections if c.source in components and c.target in components]
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription", nsmap={"ssd": SSD, "ssc": SSC, "osp": OSP},
                          version="1.0", name=name, generationTool=_tool())
     sys_el = etree.SubElement(root, f"{{{SSD}}}System", name=name)
     elements = etree.SubElement(sys_el, f"{{{SSD}}}Elements")
     parameter_sets = {}
     summary = {}
-    for p in fmus:
-        md = p.model_description
-        comp = etree.SubElement(elements, f"{{{SSD}}}Component", name=p.name, type=FMU_TYPE,
-                                source=f"resources/{p.name}.fmu", implementation="CoSimulation")
+    for cname, (md, _, step_ns) in components.items():
+        comp = etree.SubElement(elements, f"{{{SSD}}}Component", name=cname, type=FMU_TYPE,
+                                source=f"resources/{cname}.fmu", implementation="CoSimulation")
         connectors = etree.SubElement(comp, f"{{{SSD}}}Connectors")
-        params = bound[p.name]
+        params = bound[cname]
         for v in md.modelVariables:
             if v.causality in ("input", "output") or v.name in params:
                 kind = v.causality if v.causality in ("input", "output", "calculatedParameter") else "parameter"
                 c = etree.SubElement(connectors, f"{{{SSD}}}Connector", name=v.name, kind=kind)
-                etree.SubElement(c, f"{{{SSC}}}{_ssp1_type(v, p.name)}")
+                etree.SubElement(c, f"{{{SSC}}}{_ssp1_type(v, cname)}")
         if params:
             etree.SubElement(etree.SubElement(comp, f"{{{SSD}}}ParameterBindings"), f"{{{SSD}}}ParameterBinding",
-                             source=f"resources/{p.name}.ssv")
-            parameter_sets[p.name] = _parameter_set(p.name, {n: (_variable(md, n), v) for n, v in params.items()})
-        _osp_annotation(comp, "StepSizeHint", value=_seconds_text(p.step_ns))
-        summary[p.name] = {"fmu": f"resources/{p.name}.fmu", "step_s": p.step_ns * 1e-9, "parameters": len(params)}
+                             source=f"resources/{cname}.ssv")
+            parameter_sets[cname] = _parameter_set(cname, {n: (_variable(md, n), v) for n, v in params.items()})
+        _osp_annotation(comp, "StepSizeHint", value=_seconds_text(step_ns))
+        summary[cname] = {"fmu": f"resources/{cname}.fmu", "step_s": step_ns * 1e-9, "parameters": len(params)}
     if connections:
         conns = etree.SubElement(sys_el, f"{{{SSD}}}Connections")
         for c in connections:
@@ -674,18 +679,42 @@ def write(system, out, *, name: str, duration_ns: int, notes=()) -> ExportSummar
     try:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", _xml_bytes(root))
-            for p in fmus:
-                # the FMU is already compressed: store it as it is
-                z.write(p.path, f"resources/{p.name}.fmu", compress_type=zipfile.ZIP_STORED)
+            for cname, (_, fmu, _) in components.items():
+                # an FMU is already compressed: store it as it is
+                if isinstance(fmu, bytes):
+                    z.writestr(f"resources/{cname}.fmu", fmu, compress_type=zipfile.ZIP_STORED)
+                else:
+                    z.write(fmu, f"resources/{cname}.fmu", compress_type=zipfile.ZIP_STORED)
             for comp_name, ps in parameter_sets.items():
                 z.writestr(f"resources/{comp_name}.ssv", _xml_bytes(ps))
         os.replace(tmp, out)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise InputError(f"cannot write {out}: {exc.strerror or exc}") from None
-    return ExportSummary(path=str(out), ssp_version="1.0", fmi_version=int(fmus[0].fmi_version[0]) if fmus else 0,
+    return ExportSummary(path=str(out), ssp_version="1.0", fmi_version=version,
                          components=summary, connections=len(connections), duration_s=duration_ns * 1e-9,
                          master_step_s=system.master_step_ns * 1e-9, notes=notes)
+
+
+def _table_fmu(table, fmi_version: int):
+    """(model description, bytes) of the project's reference FMU holding ``table``'s rows."""
+    import io
+    from cosim.master.fmu import read_description
+    from cosim.models import ensure_fmu
+    from cosim.models.reference import TABLE_FILE, table_text
+    built = ensure_fmu("quattro_reference", fmi_version, quiet=True)
+    md = read_description(built)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    if [port.name for port in table.outputs] != outputs:
+        raise ScenarioError(f"participant {table.name} is a table that changes over time, and SSP has no tables; "
+                            f"the project's reference FMU plays one with the outputs {_names(outputs)} only")
+    out = io.BytesIO()
+    with zipfile.ZipFile(built) as src, zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            if item.filename != f"resources/{TABLE_FILE}":
+                dst.writestr(item, src.read(item))
+        dst.writestr(f"resources/{TABLE_FILE}", table_text(table.times_ns, table.values))
+    return md, out.getvalue()
 
 
 def _variable(md, name: str):

@@ -69,28 +69,32 @@ def test_the_export_holds_the_fmus_and_conforms_to_the_ssp_schemas(sim1):
     assert ssd.find("ssd:DefaultExperiment", NS).get("stopTime") == "4.0"
 
 
-def test_a_scenario_with_a_fault_or_a_line_is_refused(tmp_path, capsys):
-    for extra, fragment in ((["--set", "trajectory='line'"], "a table that changes over time"),
-                            (["--set", "fault.target='plant'", "--set", "fault.input='qdot_cmd[1]'",
-                              "--set", "fault.time=0.1"], "SSP has no fault injection")):
-        status = main(["ssp", "export", str(SIM1), "-o", str(tmp_path / "x.ssp"), *extra])
+def test_what_ssp_cannot_hold_is_refused(tmp_path, capsys):
+    table = tmp_path / "table.toml"
+    table.write_text("duration = 0.01\n[participants.path]\ntable = {time = [0.0, 0.005], x = [1.0, 2.0]}\n"
+                     "step = 0.001\n")
+    for source, extra, fragment in (
+            (SIM1, ["--set", "fault.target='plant'", "--set", "fault.input='qdot_cmd[1]'", "--set", "fault.time=0.1"],
+             "SSP has no fault injection"),
+            (table, [], "the project's reference FMU plays one with the outputs u_d[1,1]")):
+        status = main(["ssp", "export", str(source), "-o", str(tmp_path / "x.ssp"), *extra])
         err = capsys.readouterr().err.strip()
         assert status == 2 and fragment in err and len(err.splitlines()) == 1, err
         assert not (tmp_path / "x.ssp").exists()
 
 
-def _libcosim_final_position(path, step_size):
+def _libcosim_final_position(path, step_size, duration_ns=4_000_000_000):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     ex = CosimExecution.from_ssp_file(str(path), step_size=step_size)
     index = {info.name.decode(): info.index for info in ex.slave_infos()}
     with zipfile.ZipFile(path) as z:
-        z.extract("resources/plant.fmu", path.parent / "unpacked")
+        z.extract("resources/plant.fmu", path.parent / "unpacked")     # its value references, as any tool reads them
     vr = {v.name: v.valueReference
           for v in read_model_description(str(path.parent / "unpacked" / "resources" / "plant.fmu")).modelVariables}
     observer = CosimObserver.create_last_value()
     ex.add_observer(observer)
-    assert ex.simulate_until(target_time=4_000_000_000)
+    assert ex.simulate_until(target_time=duration_ns)
     return np.array(observer.last_real_values(index["plant"], [vr[f"P[{j}]"] for j in (1, 2, 3)]))
 
 
@@ -135,6 +139,38 @@ def test_cosim_run_of_the_export_records_the_scenarios_signals(sim1, tmp_path):
     for k, port in enumerate(p for p in a["reference"].ports if p.startswith("u_d[")):
         assert bound[port] == u_d[0, k]
     assert "SystemStructure.ssd" in b.attachments and "controller/modelDescription.xml" in b.attachments
+
+
+def test_a_line_reference_travels_in_the_reference_fmu(tmp_path):
+    """A reference that changes over time: the table in the project's reference FMU, whose rows the
+    export writes and whose C plays them as the scenario's table participant does."""
+    line = ["--set", "trajectory='line'", "--set", "duration=1.0"]
+    assert main(["ssp", "export", str(SIM1), "-o", str(tmp_path / "line.ssp"), *line]) == 0
+    s = scenario.load(SIM1, [x for x in line if x != "--set"])
+    simulation.run(s, output=tmp_path / "scenario.mcap", quiet=True)
+    assert main(["run", str(tmp_path / "line.ssp"), "-o", str(tmp_path / "ssp.mcap")]) == 0
+    a, b = read_log(tmp_path / "scenario.mcap"), read_log(tmp_path / "ssp.mcap")
+    for name in ("plant", "measurement", "controller", "reference"):
+        assert a[name].ports == b[name].ports and np.array_equal(a[name].t_ns, b[name].t_ns), name
+        assert np.array_equal(a[name].values, b[name].values), name
+    times, rows = simulation.reference_table(s)
+    assert len(times) == 501 and not np.all(rows == rows[0])        # it moves: 0.5 s at 1 ms
+    pytest.importorskip("libcosimpy.CosimExecution")
+    theirs = _libcosim_final_position(tmp_path / "line.ssp", None, duration_ns=1_000_000_000)
+    jacobi = simulation.run(s.with_values(algorithm="jacobi"), record=False, quiet=True).final_position
+    assert np.linalg.norm(theirs - jacobi) < 1e-9, (theirs, jacobi)
+
+
+def test_a_system_file_exports_and_runs_the_same(tmp_path):
+    system = ROOT / "scenarios" / "systems" / "fmi2_vs_fmi3.toml"
+    assert main(["ssp", "export", str(system), "-o", str(tmp_path / "two.ssp")]) == 0
+    from cosim import systemfile
+    systemfile.run(system, output=tmp_path / "toml.mcap")
+    ssp.run(tmp_path / "two.ssp", output=tmp_path / "ssp.mcap")
+    a, b = read_log(tmp_path / "toml.mcap"), read_log(tmp_path / "ssp.mcap")
+    assert sorted(b.signals) == ["fmi2", "fmi3"]          # the constant inputs are bound start values
+    for name in ("fmi2", "fmi3"):
+        assert np.array_equal(a[name].t_ns, b[name].t_ns) and np.array_equal(a[name].values, b[name].values)
 
 
 # -- an SSP written by hand, as another tool writes one --------------------------------------------

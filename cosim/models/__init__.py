@@ -6,6 +6,8 @@ Each FMU is a C model on the shared FMI layer (fmucore/) plus a variable table
 ``quattro_vs``       the controller (controllers/quattro_vs/, cosim.models.controller)
 ``quattro_mujoco``   the MuJoCo Quattro (plants/quattro_mujoco/, cosim.models.plant)
 ``leg_directions``   the leg-direction measurement (sensors/leg_directions/, cosim.models.directions)
+``quattro_reference`` a run's desired trajectory played from a table (references/quattro_reference/,
+                     cosim.models.reference; what an SSP export ships in place of the table)
 
 ``ensure_fmu(name, version)`` returns the built .fmu, building it when it is
 missing or stale; ``build_fmus`` builds unconditionally.
@@ -78,6 +80,7 @@ MODELS: dict[str, Model] = {
     "quattro_mujoco": Model("quattro_mujoco", "cosim.models.plant",
                             inputs=("cosim.kinematics.geometry", "cosim.models.quattro_mjcf")),
     "leg_directions": Model("leg_directions", "cosim.models.directions"),
+    "quattro_reference": Model("quattro_reference", "cosim.models.reference", inputs=("cosim.kinematics.geometry",)),
 }
 
 
