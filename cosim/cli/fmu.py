@@ -21,7 +21,8 @@ def register(subparsers) -> None:
                                        "whether or not they are up to date.")
     p.add_argument("--fmi", choices=["2", "3", "all"], default="all", help="FMI version to build (default: all)")
     p.add_argument("--model", action="append", metavar="NAME",
-                   help="a model to build (quattro_vs, quattro_mujoco, leg_directions; repeatable; default: all)")
+                   help="a model to build (quattro_vs, quattro_mujoco, leg_directions, quattro_reference; repeatable; "
+                        "default: all)")
     add_json(p)
     p.set_defaults(handler=_build)
 
