@@ -153,10 +153,13 @@ def opened(path):
     if not zipfile.is_zipfile(path):
         raise ScenarioError(f"{path} is not an SSP archive (not a zip file); give a .ssp, a folder or an .ssd")
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as tmp:
-        with zipfile.ZipFile(path) as z:
-            if "SystemStructure.ssd" not in z.namelist():
-                raise ScenarioError(f"{path} has no SystemStructure.ssd at the top of the archive")
-            z.extractall(tmp)      # zipfile drops absolute paths and '..' from member names
+        try:
+            with zipfile.ZipFile(path) as z:
+                if "SystemStructure.ssd" not in z.namelist():
+                    raise ScenarioError(f"{path} has no SystemStructure.ssd at the top of the archive")
+                z.extractall(tmp)      # zipfile drops absolute paths and '..' from member names
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise ScenarioError(f"cannot unpack the SSP {path}: {exc}") from None
         yield Path(tmp) / "SystemStructure.ssd"
 
 
