@@ -653,6 +653,10 @@ def write(system, out, *, name: str, duration_ns: int, notes=()) -> ExportSummar
                      + (f"; its unconnected outputs ({_names(unused)}) are not exported" if unused else ""))
 
     connections = [c for c in system.connections if c.source in components and c.target in components]
+    converted = [c for c in connections if c.convert]
+    if converted:
+        raise ScenarioError(f"connection {converted[0]}: SSP has no type conversion on a connection (its "
+                            "transformations map values, not types); connect ports of one type to export")
     root = etree.Element(f"{{{SSD}}}SystemStructureDescription", nsmap={"ssd": SSD, "ssc": SSC, "osp": OSP},
                          version="1.0", name=name, generationTool=_tool())
     sys_el = etree.SubElement(root, f"{{{SSD}}}System", name=name)

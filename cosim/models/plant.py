@@ -163,9 +163,10 @@ def _spec() -> ModelSpec:
     )
     return ModelSpec(
         identifier="quattro_mujoco", prefix="QMJ", name="quattro_mujoco",
-        description=("The Adept Quattro with rigid platform and its real closed loops (four arms, eight rods on "
-                     "ball joints, a free platform closed by equality constraints) and four PI velocity drives, "
-                     "simulated by MuJoCo; a quattro-cosim plant"),
+        description=("The Adept Quattro with rigid platform and its real closed loops (four arms, their "
+                     "parallelograms as centre-line rods by default or as eight rods on ball joints, closed on the "
+                     "platform by equality constraints) and four PI velocity drives, simulated by MuJoCo; a "
+                     "quattro-cosim plant"),
         blocks=blocks, sources=("plant.c", "drive.c", "guard.c"), source_dir="plants/quattro_mujoco",
         log_categories=(("logStatusError", "invalid parameter, call out of sequence, MuJoCo error or instability"),
                         ("logStatusWarning", "a MuJoCo warning")),

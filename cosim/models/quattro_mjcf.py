@@ -219,11 +219,11 @@ def build_spec(bodies: BodyParams = BodyParams(), geometry: Geometry = DEFAULT_G
     opt.iterations = ph["solver_iterations"]
     opt.tolerance = ph["solver_tolerance"]
     opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
-    # 34 dofs and 24 constraint rows: dense algebra beats sparse at this size
+    # at most 34 dofs and 24 constraint rows (the two-rod model): dense algebra beats sparse at this size
     opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
     # nothing touches anything: the rods and arms pass by each other in the real robot too
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    # one constraint island (the whole robot): island discovery is pure overhead, ~8 % of a step
+    # one constraint island (the whole robot): island discovery is pure overhead (docs/plant.md measures it)
     opt.disableflags |= int(getattr(mujoco.mjtDisableBit, "mjDSBL_ISLAND", 0))
     spec.stat.center = [0.0, 0.0, float(P0[2]) / 2]
     spec.stat.extent = 1.6

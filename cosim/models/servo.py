@@ -3,9 +3,11 @@
 :data:`SERVO_TIME_CONSTANT_S` is the 63 % rise time of the joint rates after a
 step of a consistent velocity command (qdot_cmd = J_inv tau_p, |tau_p| = 0.1 m/s
 along x) at P = (0, 0, -0.85) m, with the plant FMU's default parameters. The
-response is close to a first-order lag (overshoot 0.3 %); across the workspace
-it measures 2.9 to 4.7 ms (docs/plant.md). :func:`step_response` measures it on
-the plant FMU, and tests/models/test_servo.py checks the constant with it.
+response is close to a first-order lag (overshoot 0.3 %); over the poses and
+directions docs/plant.md lists it measures 2.5 to 4.7 ms. :func:`step_response`
+measures it on the plant FMU (4.428 ms at the defaults);
+tests/models/test_fidelity.py (test_rise_time_within_2_percent_of_before) holds
+that measurement within 2 % of 4.43 ms.
 """
 from __future__ import annotations
 

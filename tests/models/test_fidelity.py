@@ -76,8 +76,12 @@ def test_the_velocity_step_no_worse_than_before():
 
 
 def test_rise_time_within_2_percent_of_before():
-    assert rise_time_s(SHIPPED) == pytest.approx(RISE_TIME_BEFORE_S, rel=0.02)
+    from cosim.models.servo import SERVO_TIME_CONSTANT_S
+    shipped = rise_time_s(SHIPPED)
+    assert shipped == pytest.approx(RISE_TIME_BEFORE_S, rel=0.02)
     assert rise_time_s(TWO_RODS) == pytest.approx(RISE_TIME_BEFORE_S, rel=0.002)
+    # the constant the sweep's python-control model uses is the measured one, to 2 %
+    assert shipped == pytest.approx(SERVO_TIME_CONSTANT_S, rel=0.02)
 
 
 def test_a_paper_run_takes_the_settings_and_keeps_every_physics_step():

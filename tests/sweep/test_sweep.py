@@ -169,12 +169,10 @@ def test_logs_give_the_same_figures_and_a_failing_run_is_a_row(one_worker, tmp_p
     logged = run_sweep(few, tmp_path, workers=1, logs=True, figures=False)
     for a, b in zip(logged.rows, result.rows[:2]):
         assert a["log"] == f"logs/point-{a['point']:04d}.mcap" and (tmp_path / a["log"]).stat().st_size > 0
-        # equal to rounding: the plant decodes its kept samples in batches (a matrix product), and the
-        # recorder's batches are not the observer's, so the last bits may differ
+        # the observer and the recorder take the same rows of the same exchanges: the same figures, to the bit
         for key in a:
-            if key != "log":
-                assert a[key] == (pytest.approx(b[key], rel=1e-9, abs=1e-15) if isinstance(b[key], float)
-                                  else b[key]), key
+            if key not in ("log", "wall_s", "real_time_factor"):
+                assert a[key] == b[key] or (a[key] != a[key] and b[key] != b[key]), key
     # a point whose controller FMU does not exist: a row with the error, not a crash
     s = sweep.points[0].scenario.with_values(controller_fmu=str(tmp_path / "missing.fmu"))
     broken = [replace(sweep.points[0], scenario=s)]
