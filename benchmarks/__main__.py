@@ -13,7 +13,7 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 MODULES = ["bench_plant", "bench_fidelity", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis",
-           "bench_sweep", "bench_camera"]
+           "bench_sweep", "bench_camera", "bench_recording"]
 
 
 def machine() -> dict:

@@ -275,6 +275,8 @@ void fc_free(fc_instance *x)
     if (x->m->release)
         x->m->release(x);
     free_values(x);
+    for (int k = 0; k < FC_PLANS; k++)
+        free(x->get_plans[k].vr);
     free(x->values);
     free(x->model);
     free(x);
@@ -528,6 +530,39 @@ static void after_set(fc_instance *x, const char *fn, const unsigned int vr[], s
     (void)fn;
 }
 
+/* Remember a get that needed no conversion as runs of storage (fc_get_plan), when it has no
+ * independent variable (its value is not stored) and few enough runs. */
+static void make_plan(fc_instance *x, const unsigned int vr[], size_t nvr, size_t nvalues, unsigned types,
+                      size_t elem, bool outputs)
+{
+    fc_get_plan *plan = &x->get_plans[x->next_plan];
+    const fc_variable *vars = x->m->variables;
+    size_t n_runs = 0, offset[FC_PLAN_RUNS], size[FC_PLAN_RUNS];
+    for (size_t i = 0; i < nvr; i++) {
+        const fc_variable *v = &vars[vr[i]];
+        if (v->causality == FC_INDEPENDENT)
+            return;
+        if (n_runs && v->offset == offset[n_runs - 1] + size[n_runs - 1]) {
+            size[n_runs - 1] += elem * v->count;
+            continue;
+        }
+        if (n_runs == FC_PLAN_RUNS)
+            return;
+        offset[n_runs] = v->offset, size[n_runs] = elem * v->count;
+        n_runs++;
+    }
+    unsigned int *copy = realloc(plan->vr, (nvr ? nvr : 1) * sizeof *copy);
+    if (!copy)
+        return;
+    memcpy(copy, vr, nvr * sizeof *vr);
+    plan->vr = copy;
+    plan->nvr = nvr, plan->nvalues = nvalues, plan->elem = elem, plan->types = types, plan->outputs = outputs;
+    plan->n_runs = n_runs;
+    memcpy(plan->run_offset, offset, n_runs * sizeof *offset);
+    memcpy(plan->run_size, size, n_runs * sizeof *size);
+    x->next_plan = (x->next_plan + 1) % FC_PLANS;
+}
+
 /* Reading is the hot path of a co-simulation (a plant's 150 outputs at every physics step): one pass checks
  * the references and counts, the messages are worked out only when a check fails, and a variable's
  * elements are copied in one block. */
@@ -536,6 +571,20 @@ fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t
 {
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
+    for (int k = 0; k < FC_PLANS && !convert; k++) {
+        const fc_get_plan *plan = &x->get_plans[k];
+        if (!(plan->vr && nvr == plan->nvr && nvalues == plan->nvalues && elem == plan->elem
+              && types == plan->types && memcmp(vr, plan->vr, nvr * sizeof *vr) == 0))
+            continue;
+        /* the references were checked when the plan was made, and variables do not change */
+        fc_status rc = plan->outputs ? before_read(x, fn) : FC_OK;
+        char *out = values;
+        for (size_t r = 0; r < plan->n_runs; r++) {
+            memcpy(out, (const char *)x->values + plan->run_offset[r], plan->run_size[r]);
+            out += plan->run_size[r];
+        }
+        return rc;
+    }
     const fc_variable *vars = x->m->variables;
     const size_t n_vars = x->m->n_variables;
     size_t count = 0;
@@ -557,44 +606,92 @@ fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t
     fc_status rc = outputs ? before_read(x, fn) : FC_OK;
     char *out = values;
     const char *base = x->values;
+    /* without a conversion, variables stored one after the other (the elements of a block, asked
+     * for in order: the common case) are copied as one run */
+    size_t run_from = 0, run_size = 0;
     for (size_t i = 0; i < nvr; i++) {
         const fc_variable *v = &vars[vr[i]];
-        if (v->causality == FC_INDEPENDENT && v->type == FC_FLOAT64) {
+        const bool time = v->causality == FC_INDEPENDENT && v->type == FC_FLOAT64;
+        if (!convert && !time) {
+            if (run_size && v->offset == run_from + run_size) {
+                run_size += elem * v->count;
+                continue;
+            }
+            if (run_size) {
+                memcpy(out, base + run_from, run_size);
+                out += run_size;
+            }
+            run_from = v->offset, run_size = elem * v->count;
+            continue;
+        }
+        if (run_size) {
+            memcpy(out, base + run_from, run_size);
+            out += run_size;
+            run_size = 0;
+        }
+        if (time) {
             double t = x->time;
             if (convert)
                 convert(v->type, &t, out, false);
             else
                 memcpy(out, &t, elem);
             out += elem;
-        } else if (!convert) {
-            memcpy(out, base + v->offset, elem * v->count);
-            out += elem * v->count;
         } else {
             for (size_t k = 0; k < v->count; k++, out += elem)
                 convert(v->type, element(x, v, k), out, false);
         }
     }
+    if (run_size)
+        memcpy(out, base + run_from, run_size);
+    if (!convert)
+        make_plan(x, vr, nvr, nvalues, types, elem, outputs);
     return rc;
 }
 
 fc_status fc_set(fc_instance *x, const char *fn, const unsigned int vr[], size_t nvr, const void *values,
                  size_t nvalues, unsigned types, size_t elem, fc_convert_fn *convert)
 {
-    bool unused, inputs;
+    bool unused, inputs = true;
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
-    if (!check_all(x, fn, vr, nvr, nvalues, types, true, &unused, &inputs))
-        return FC_ERROR;
-    const char *in = values;
-    for (size_t i = 0; i < nvr; i++) {
-        const fc_variable *v = &x->m->variables[vr[i]];
-        for (size_t k = 0; k < v->count; k++, in += elem) {
-            if (convert)
-                convert(v->type, element(x, v, k), (void *)in, true);
-            else
-                memcpy(element(x, v, k), in, elem);
-        }
+    /* the hot path: inputs of the right type in a mode that takes them, counted in one pass; anything
+     * else (parameters, or a check that fails and needs its message) goes through check_all */
+    const fc_variable *vars = x->m->variables;
+    size_t count = 0;
+    bool plain = (x->mode & SETTABLE_INPUT) != 0;
+    for (size_t i = 0; i < nvr && plain; i++) {
+        const unsigned int r = vr[i];
+        plain = r < x->m->n_variables && (types & FC_BIT(vars[r].type)) && vars[r].causality == FC_INPUT;
+        if (plain)
+            count += vars[r].count;
     }
+    if (!plain || count != nvalues) {
+        if (!check_all(x, fn, vr, nvr, nvalues, types, true, &unused, &inputs))
+            return FC_ERROR;
+    }
+    const char *in = values;
+    char *base = x->values;
+    size_t run_to = 0, run_size = 0;      /* without a conversion, variables stored one after the other
+                                             are copied as one run */
+    for (size_t i = 0; i < nvr; i++) {
+        const fc_variable *v = &vars[vr[i]];
+        if (!convert) {
+            if (run_size && v->offset == run_to + run_size) {
+                run_size += elem * v->count;
+                continue;
+            }
+            if (run_size) {
+                memcpy(base + run_to, in, run_size);
+                in += run_size;
+            }
+            run_to = v->offset, run_size = elem * v->count;
+            continue;
+        }
+        for (size_t k = 0; k < v->count; k++, in += elem)
+            convert(v->type, element(x, v, k), (void *)in, true);
+    }
+    if (run_size)
+        memcpy(base + run_to, in, run_size);
     fc_status rc = FC_OK;
     after_set(x, fn, vr, nvr, inputs, &rc);
     return rc;

@@ -67,6 +67,20 @@ typedef void fc_log_fn(void *env, const char *instance_name, fc_status status, c
 
 typedef struct fc_instance fc_instance;
 
+/* The last gets the importer made (one per FMI type it reads, up to FC_PLANS), checked once: the same
+ * references read again (an importer asks for the same outputs at every communication point) skip the
+ * checks and copy the runs of storage. */
+#define FC_PLANS 4
+#define FC_PLAN_RUNS 16
+typedef struct {
+    unsigned int *vr;        /* a copy of the references (malloc'ed), NULL: no plan */
+    size_t nvr, nvalues, elem;
+    unsigned types;
+    bool outputs;            /* reads outputs (so they are brought up to date first) */
+    size_t n_runs;
+    size_t run_offset[FC_PLAN_RUNS], run_size[FC_PLAN_RUNS];
+} fc_get_plan;
+
 /* what a doStep reports besides its status */
 typedef struct {
     bool terminate;         /* the model asks the importer to end the simulation */
@@ -129,6 +143,8 @@ struct fc_instance {
     fc_log_fn *log;
     void *log_env;
     char msg[1024];
+    fc_get_plan get_plans[FC_PLANS];
+    unsigned next_plan;      /* the one a new plan replaces */
 };
 
 /* Values of variable vr as its C type (no check: vr and type are the model's own). */

@@ -94,13 +94,18 @@ class Recorder(Observer):
         Simulated time between chunk flushes (bounds the loss after a kill).
     batch_s : float
         Simulated time between batch writes (see the module docstring).
+    compression : "lz4" (default), "zstd" or "none"
+        Of the chunks. Measured on Simulation 1's messages (benchmarks/bench_recording.py, 5000
+        messages per simulated second): the writer spends about 2.4 us a message with lz4, 4.8
+        with zstd, 2.0 with none, for 0.88, 0.79 and 1.36 MB per simulated second; lz4 keeps
+        the writer at a quarter of the plant's own cost, which is what bounds a run.
     writer : "auto", "process" or "inline"
         Where the MCAP writer runs (cosim.recording.sink.open_sink).
     """
 
     def __init__(self, path, *, metadata=None, attachments=(), scene=None, scene_rate_hz: float = 30.0,
                  participants=None, flush_every_s: float = 1.0, chunk_size: int = 1 << 20,
-                 compression: str = "zstd", batch_s: float = 0.05, writer: str = "auto"):
+                 compression: str = "lz4", batch_s: float = 0.05, writer: str = "auto"):
         self.path = Path(path)
         self.metadata = dict(metadata or {})
         self.attachments = list(attachments)
@@ -243,9 +248,10 @@ class Recorder(Observer):
                 buf.values[n:n + m] = rows[:, cols]
                 buf.times[n:n + m] = t_ns
             else:
-                on = phases % stride == 0
-                m = int(np.count_nonzero(on))
-                buf.values[n:n + m] = rows[on][:, cols]
+                on = np.flatnonzero(phases % stride == 0)
+                m = len(on)
+                # only the channel's columns of the rows it communicates at
+                buf.values[n:n + m] = rows[on, cols] if isinstance(cols, slice) else rows[on[:, None], cols]
                 buf.times[n:n + m] = t_ns[on]
             buf.n = n + m
         if self._scene_stride:
