@@ -120,9 +120,10 @@ def _participant(name: str, spec, base: Path):
     if not isinstance(value, dict) or not value:
         raise ScenarioError(f"{where}.{kind} must be a non-empty table")
     if kind == "constant":
-        bad = [k for k, v in value.items() if isinstance(v, bool) or not isinstance(v, (int, float))]
+        bad = [k for k, v in value.items() if isinstance(v, bool) or not isinstance(v, (int, float))
+               or not math.isfinite(v)]
         if bad:
-            raise ScenarioError(f"{where}.constant: values must be numbers; not {', '.join(bad)}")
+            raise ScenarioError(f"{where}.constant: values must be finite numbers; not {', '.join(bad)}")
         return TableSource(name, tuple(Port(k, "") for k in value), [0], [list(map(float, value.values()))],
                            step_ns=step_ns)
     if kind == "table":
@@ -136,6 +137,9 @@ def _participant(name: str, spec, base: Path):
             raise ScenarioError(f"{where}.table: time and every column must be lists of numbers") from None
         if not columns or rows.shape != (len(times), len(columns)):
             raise ScenarioError(f"{where}.table: every column must have as many values as time ({len(times)})")
+        if not np.all(np.isfinite(rows)):
+            column = next(k for j, k in enumerate(columns) if not np.all(np.isfinite(rows[:, j])))
+            raise ScenarioError(f"{where}.table: column {column} holds a value that is not a finite number")
         return TableSource(name, tuple(Port(k, "") for k in columns), times, rows, step_ns=step_ns)
     raise AssertionError(kind)
 
@@ -241,6 +245,11 @@ def load(path, overrides=()):
     limits = data.get("limits", {})
     if not isinstance(limits, dict):
         raise ScenarioError("limits must be a table of \"participant.output\" = [low, high]")
+    if "output" in data and not (isinstance(data["output"], str) and data["output"].strip()
+                                 and "\0" not in data["output"]):
+        raise ScenarioError(f"output must be a log path (a string), got {data['output']!r}")
+    if not isinstance(data.get("algorithm", "gauss-seidel"), str):
+        raise ScenarioError(f"algorithm must be one of gauss-seidel, jacobi, got {data['algorithm']!r}")
     settings = {"duration_ns": _seconds_ns(data["duration"], "duration"), "engine": engine,
                 "limits": _limits(_flat_limits(limits)),
                 "output": Path(data["output"]) if data.get("output") else Path("logs") / f"{path.stem}.mcap",

@@ -91,6 +91,10 @@ _FMU = "fmu = '{fmu}'\nstep = 0.001\n"
      "step = 0.001\n[participants.c]\n" + _FMU, WiringError, "names Int32, but the input is Float64"),
     ("duration = 1.0\nconnections = ['a.x -> c.u[1,1] as Double']\n[participants.a]\nconstant = {x = 1.0}\n"
      "step = 0.001\n[participants.c]\n" + _FMU, WiringError, "unknown variable type 'Double'"),
+    ("duration = 1.0\n[participants.a]\nconstant = {x = nan}\nstep = 0.001\n", ScenarioError,
+     "participants.a.constant: values must be finite numbers; not x"),
+    ("duration = 1.0\n[participants.a]\ntable = {time = [0.0, 0.5], x = [1.0, inf]}\nstep = 0.001\n",
+     ScenarioError, "participants.a.table: column x holds a value that is not a finite number"),
     ("duration = 0.0105\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
      "duration = 0.0105 s is not a whole number of master steps of 0.001 s; use 0.01 or 0.011"),
 ])
@@ -114,14 +118,14 @@ def test_a_plant_step_that_is_not_whole_physics_steps_fails_at_once(tmp_path):
     assert "not a whole number of physics steps (timestep 0.0003 s)" in summary.stop_reason
 
 
-def test_a_non_finite_signal_stops_a_system_run_as_diverged_with_exit_1(tmp_path):
-    path = tmp_path / "nan.toml"
-    path.write_text("duration = 0.1\n[participants.path]\ntable = {time = [0.0, 0.03], x = [1.0, nan]}\n"
-                    "step = 0.001\n")
+def test_a_signal_outside_its_limits_stops_a_system_run_as_diverged_with_exit_1(tmp_path):
+    path = tmp_path / "limit.toml"
+    path.write_text("duration = 0.1\n[limits]\n'path.x' = [0.0, 1.5]\n[participants.path]\n"
+                    "table = {time = [0.0, 0.03], x = [1.0, 2.0]}\nstep = 0.001\n")
     out = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path), "-o", str(tmp_path / "n.mcap")],
                          capture_output=True, text=True)
     assert out.returncode == 1, out.stderr
-    assert "diverged: path.x is nan at t = 0.0300 s" in out.stdout
+    assert "diverged: path.x (path.x = 2, valid [0, 1.5]) at t = 0.0300 s" in out.stdout
     log = read_log(tmp_path / "n.mcap")
     # the monitor runs before the recorder: the last row recorded is the one before the NaN
     assert log.signals["path"].t_ns[-1] == 29_000_000 and log.metadata["result"]["stop_reason"].startswith("diverged")
