@@ -101,11 +101,16 @@ class Recorder(Observer):
         the writer at a quarter of the plant's own cost, which is what bounds a run.
     writer : "auto", "process" or "inline"
         Where the MCAP writer runs (cosim.recording.sink.open_sink).
+    tee : optional
+        A second consumer of everything the log receives (the live server, cosim.live): an
+        object with ``open()``, called where the writer runs, that returns the consumer
+        (cosim.recording.sink.Tee), and ``opened(info)``, called here once it is up with what
+        it reported. It changes nothing in the log.
     """
 
     def __init__(self, path, *, metadata=None, attachments=(), scene=None, scene_rate_hz: float = 30.0,
                  participants=None, flush_every_s: float = 1.0, chunk_size: int = 1 << 20,
-                 compression: str = "lz4", batch_s: float = 0.05, writer: str = "auto"):
+                 compression: str = "lz4", batch_s: float = 0.05, writer: str = "auto", tee=None):
         self.path = Path(path)
         self.metadata = dict(metadata or {})
         self.attachments = list(attachments)
@@ -119,6 +124,7 @@ class Recorder(Observer):
             raise InputError(f"compression {compression!r} is not zstd, lz4 or none")
         self.compression = compression
         self.writer = writer
+        self.tee = tee
         self.messages = 0
         self._sink = None
         try:
@@ -133,7 +139,8 @@ class Recorder(Observer):
         if sys.byteorder != "little":   # the CDR header says little endian; rows are written raw
             raise InputError("the recorder needs a little-endian machine")
         self.system = system
-        self._sink = open_sink(str(self.path), self.chunk_size, self.compression, self.writer)
+        self._sink = open_sink(str(self.path), self.chunk_size, self.compression, self.writer,
+                               also=self.tee.open if self.tee is not None else None)
         sink = self._sink
         dt = system.master_step_ns
         batch_stride = max(1, self.batch_ns // dt)
@@ -189,6 +196,8 @@ class Recorder(Observer):
             sink.attach(t_ns, name, media_type, data)
         self.event(t_ns, "info", f"run started: participants {', '.join(p.name for p in system.participants)}; "
                                  f"master step {dt} ns")
+        if self.tee is not None:        # its channels are all registered: it serves from now on
+            self.tee.opened(getattr(sink, "info", None))
 
     def _scene_columns(self, system) -> np.ndarray:
         """Positions in the output buffer of the scene's pose outputs, frame by frame (n_frames * 7)."""

@@ -16,6 +16,12 @@ writes them. Two sinks with the same calls:
 A child cannot be started from a daemonic process (e.g. a Dask worker), and
 forking a process that runs other threads is unsafe; ``open_sink`` falls back
 to the in-process sink then.
+
+A second consumer may take everything the log takes: ``open_sink(..., also=f)``
+calls ``f()`` where the writer runs (in the child, so it too runs off the
+simulation's core) and the two are joined by a :class:`Tee`. The live server
+(cosim.live.server) is one. It sees the same channels, schemas and packed
+messages as the file, and a failure on its side never stops the log.
 """
 from __future__ import annotations
 
@@ -23,6 +29,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import sys
 import threading
 
 import numpy as np
@@ -32,19 +39,16 @@ from cosim.errors import InputError, RunError
 _LEVELS = {"debug": "Debug", "info": "Info", "warning": "Warning", "error": "Error", "fatal": "Fatal"}
 
 
-class McapSink:
-    """Writes channels, messages, metadata, attachments, events and the 3D scene to one MCAP file."""
+class ChannelSink:
+    """Channels, messages, events and the 3D scene, logged on a foxglove-sdk Context.
 
-    def __init__(self, path: str, chunk_size: int, compression: str):
+    Whatever the context's sink is (an MCAP file below, a WebSocket server in
+    cosim.live.server) receives them; this class only encodes and orders.
+    """
+
+    def __init__(self):
         import foxglove
-        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
         self._ctx = foxglove.Context()
-        codec = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}[compression]
-        options = MCAPWriteOptions(compression=codec, chunk_size=chunk_size, compression_threads=0)
-        try:
-            self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx, writer_options=options)
-        except Exception as exc:
-            raise InputError(f"cannot write the log {path}: {exc}") from None
         self._logs = []
         self._events = None
         self._scene = None
@@ -66,14 +70,6 @@ class McapSink:
                        fc.FrameTransformsChannel("/tf", context=self._ctx), frames,
                        _scene_update(description["shapes"]))
         self._next_scene_refresh = 0
-
-    def metadata(self, name: str, record: dict) -> None:
-        self._writer.write_metadata(name, record)
-
-    def attach(self, log_time: int, name: str, media_type: str, data: bytes) -> None:
-        # create_time 0 is MCAP's "not available": a wall-clock time would make reruns differ in bytes
-        self._writer.attach(log_time=log_time, create_time=0, name=name, media_type=media_type,
-                            data=data)
 
     def batch(self, streams: list, scene_times: list, scene_poses: list) -> int:
         """Write packed messages of several channels and scene poses, merged in time order.
@@ -123,6 +119,29 @@ class McapSink:
                   level=getattr(LogLevel, _LEVELS.get(level, "Info")), message=message, name="cosim")
         self._events.log(msg, log_time=t_ns)
 
+
+class McapSink(ChannelSink):
+    """Writes channels, messages, metadata, attachments, events and the 3D scene to one MCAP file."""
+
+    def __init__(self, path: str, chunk_size: int, compression: str):
+        import foxglove
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+        super().__init__()
+        codec = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}[compression]
+        options = MCAPWriteOptions(compression=codec, chunk_size=chunk_size, compression_threads=0)
+        try:
+            self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx, writer_options=options)
+        except Exception as exc:
+            raise InputError(f"cannot write the log {path}: {exc}") from None
+
+    def metadata(self, name: str, record: dict) -> None:
+        self._writer.write_metadata(name, record)
+
+    def attach(self, log_time: int, name: str, media_type: str, data: bytes) -> None:
+        # create_time 0 is MCAP's "not available": a wall-clock time would make reruns differ in bytes
+        self._writer.attach(log_time=log_time, create_time=0, name=name, media_type=media_type,
+                            data=data)
+
     def flush(self) -> None:
         self._writer.flush()
 
@@ -134,7 +153,69 @@ class McapSink:
                 ch.close()
 
 
-def _child(conn, parent_end, args) -> None:
+class Tee:
+    """The log's sink and a second consumer (the live server): every call goes to both, the log first.
+
+    The log's errors are the caller's. The second consumer's are not: if one of its calls
+    raises, it is closed and dropped, with one line on stderr, and the log goes on without it.
+    Calls the second does not define (metadata, attachments, flushes) are the log's alone.
+    """
+
+    def __init__(self, first, second):
+        self.first, self.second = first, second
+        #: what the second reported when it opened (the live server's address), or None
+        self.info = getattr(second, "info", None)
+
+    def __getattr__(self, name):
+        primary = getattr(self.first, name)
+
+        def call(*args):
+            result = primary(*args)
+            self._also(name, args)
+            return result
+        return call
+
+    def _also(self, name: str, args) -> None:
+        second = self.second
+        fn = getattr(second, name, None) if second is not None else None
+        if fn is None:
+            return
+        try:
+            fn(*args)
+        except Exception as exc:
+            self.second = None
+            print(f"cosim: the live view stopped ({type(exc).__name__}: {exc}); the run and its log go on",
+                  file=sys.stderr)
+            if name != "close":
+                try:
+                    second.close()
+                except Exception:
+                    pass
+
+    def close(self) -> None:
+        try:
+            self.first.close()
+        finally:
+            self._also("close", ())
+
+
+def _open(args, also):
+    """The sink of a writer: the MCAP file, joined by ``also()`` when given.
+
+    ``also()`` comes first, so that a live server that cannot start (its port is taken) is
+    bad input before the log file is touched.
+    """
+    if also is None:
+        return McapSink(*args)
+    second = also()
+    try:
+        return Tee(McapSink(*args), second)
+    except BaseException:
+        second.close()
+        raise
+
+
+def _child(conn, parent_end, args, also=None) -> None:
     """The writer process: apply the calls that arrive, in order, until told to close or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle; we finish the file
     # the fork copied the parent's end of the pipe: close it, or the pipe never reports the
@@ -142,8 +223,8 @@ def _child(conn, parent_end, args) -> None:
     parent_end.close()
     sink = None
     try:
-        sink = McapSink(*args)
-        conn.send(("ok", None))
+        sink = _open(args, also)
+        conn.send(("ok", getattr(sink, "info", None)))
         while True:
             try:
                 name, payload = pickle.loads(conn.recv_bytes())
@@ -171,17 +252,18 @@ def _child(conn, parent_end, args) -> None:
 class ProcessSink:
     """An McapSink in a child process; same calls, forwarded in order."""
 
-    def __init__(self, path: str, chunk_size: int, compression: str, context):
+    def __init__(self, path: str, chunk_size: int, compression: str, context, also=None):
         # imported here, once per process, so that each forked writer has it (else ~10 ms a run)
         import foxglove.channels  # noqa: F401
         import foxglove.mcap  # noqa: F401
         parent, child = context.Pipe()
         self._conn = parent
-        self._proc = context.Process(target=_child, args=(child, parent, (path, chunk_size, compression)),
+        self._proc = context.Process(target=_child, args=(child, parent, (path, chunk_size, compression), also),
                                      name="cosim-log-writer", daemon=True)
         self._proc.start()
         child.close()
-        self._answer()
+        #: what the second consumer reported when it opened (Tee.info), or None
+        self.info = self._answer()
 
     def _answer(self):
         if not self._conn.poll(30.0):
@@ -240,8 +322,12 @@ class ProcessSink:
             self._proc = None
 
 
-def open_sink(path: str, chunk_size: int, compression: str, mode: str = "auto"):
-    """A sink for ``path``: "process" (a child writer), "inline", or "auto" (process when safe)."""
+def open_sink(path: str, chunk_size: int, compression: str, mode: str = "auto", also=None):
+    """A sink for ``path``: "process" (a child writer), "inline", or "auto" (process when safe).
+
+    ``also``: optional callable, run where the writer runs, that returns a second consumer of
+    every call (see :class:`Tee`); the sink's ``info`` is what that consumer reported.
+    """
     if mode not in ("auto", "process", "inline"):
         raise InputError(f"writer mode {mode!r} is not auto, process or inline")
     if mode == "auto":
@@ -249,9 +335,9 @@ def open_sink(path: str, chunk_size: int, compression: str, mode: str = "auto"):
         threads = threading.active_count() > 1
         mode = "process" if os.name == "posix" and not daemonic and not threads else "inline"
     if mode == "inline":
-        return McapSink(path, chunk_size, compression)
+        return _open((path, chunk_size, compression), also)
     # fork is fast and safe here: no other thread runs, and the child only writes a file
-    return ProcessSink(path, chunk_size, compression, multiprocessing.get_context("fork"))
+    return ProcessSink(path, chunk_size, compression, multiprocessing.get_context("fork"), also)
 
 
 def _scene_update(shapes):
