@@ -13,6 +13,11 @@ engine (``_loop_compiled``, cosim.master.compiled), chosen per run. Around it:
   alters a value between participants: after a participant's inputs are
   gathered and before they are set, each manipulator targeting it may change
   its input buffer.
+* inputs bring outside input into a run between steps (a live viewer's new
+  goal): ``poll(t_ns)`` every ``every_ns``, after the exchange at t_ns and its
+  observers, before the steps from t_ns, on both engines; what an input
+  changes (a source's future values, a tunable parameter) acts from the
+  participants' next communication points, and the input records it.
 * Ctrl-C (SIGINT) sets a flag that the loop reads at each step boundary, so an
   interrupted run stops between steps, the final values are exchanged, and
   observers close their files normally.
@@ -101,6 +106,16 @@ class Manipulator:
         """Change ``inputs`` of ``target`` in place at time ``t_ns``."""
 
 
+class Input:
+    """Outside input taken into a run between steps (cosim.live.input: a viewer's goal, a parameter)."""
+
+    #: simulated time between polls (rounded down to master steps, at least one)
+    every_ns: int
+
+    def poll(self, t_ns: int) -> None:
+        """Between the exchange at ``t_ns`` (observed) and the steps from it: take input in, record it."""
+
+
 @dataclass(frozen=True)
 class RunResult:
     """How a run ended."""
@@ -136,10 +151,12 @@ class Execution:
         the compiled one when every participant and observer allows it and the
         kernel builds; "compiled" makes its absence an InputError. After a
         run, ``engine`` says which ran and ``engine_note`` why not compiled.
+    inputs : iterable of Input
+        Polled between steps (see the module docstring).
     """
 
     def __init__(self, system: System, observers=(), manipulators=(), progress=None,
-                 progress_every_ns: int = 50_000_000, engine: str = "auto"):
+                 progress_every_ns: int = 50_000_000, engine: str = "auto", inputs=()):
         if engine not in ENGINES:
             raise InputError(f"engine {engine!r} is not one of {', '.join(ENGINES)}")
         self.engine_request = engine
@@ -161,6 +178,7 @@ class Execution:
                     bind(system.by_name[name])   # resolve port names once, before running
         self.progress = progress
         self.progress_every = max(1, progress_every_ns // system.master_step_ns)
+        self.inputs = [(inp, max(1, int(inp.every_ns) // system.master_step_ns)) for inp in inputs]
         self._interrupted = False
 
     # -- the loop -----------------------------------------------------------------------
@@ -255,6 +273,9 @@ class Execution:
             for obs, stride in sampled:
                 if k % stride == 0:
                     obs.sample(t, k % H)
+            for inp, stride in self.inputs:
+                if k % stride == 0:
+                    inp.poll(t)
             request = None
             for do_step, step_ns in plan[3]:
                 try:
@@ -286,8 +307,9 @@ class Execution:
         for obs in self.observers:
             every = getattr(obs, "live_every_ns", None) if obs in blocks else obs.sample_every_ns
             live.append((obs, max(1, int(every) // dt) if every else 0, obs in blocks))
-        # segments end where an observer needs the live system, and for the progress callback
-        strides = [s for _, s, _ in live if s] + ([self.progress_every] if self.progress is not None else [])
+        # segments end where an observer needs the live system, for the progress callback and the inputs
+        strides = ([s for _, s, _ in live if s] + ([self.progress_every] if self.progress is not None else [])
+                   + [s for _, s in self.inputs])
 
         def deliver(k_first, rows):
             """Rows of the exchanges k_first, k_first + 1, ... to every block observer, in their order.
@@ -329,6 +351,7 @@ class Execution:
             loop.inputs(0)
         instant(0, outputs.copy(), seen)
         k = 0
+        self._poll(k, n_steps)
         while k < n_steps:
             if self._interrupted:
                 self._interrupted_at = k
@@ -359,12 +382,20 @@ class Execution:
             if k < n_steps and not self._interrupted:
                 loop.inputs(k)
             instant(k, outputs.copy(), seen)
+            self._poll(k, n_steps)
             if self.progress is not None and k % self.progress_every == 0:
                 self.progress(k * dt)
         # the state at the end is exchanged; observers that were not called live at it see it now
         for obs, stride, is_block in live:
             if not is_block and id(obs) not in seen:
                 obs.sample(k * dt, k % H)
+
+    def _poll(self, k: int, n_steps: int) -> None:
+        """The inputs due at master step k, as the Python loop polls them (before the steps from k)."""
+        if k < n_steps and not self._interrupted:
+            for inp, stride in self.inputs:
+                if k % stride == 0:
+                    inp.poll(k * self.system.master_step_ns)
 
     def _choose_engine(self):
         """The CompiledLoop to run, or None for the Python loop; sets ``engine`` and ``engine_note``."""

@@ -435,6 +435,26 @@ class FMUParticipant(Participant):
             items = items * n
         return items
 
+    def tune(self, name: str, value: float) -> None:
+        """Set the tunable Float64 parameter ``name`` between steps (FMI allows it in Step Mode).
+
+        InputError if the FMU has no such tunable parameter (the message lists those it has);
+        FMUError if the FMU refuses the value.
+        """
+        tunable = sorted(v.name for v in self.model_description.modelVariables
+                         if v.causality == "parameter" and v.variability == "tunable" and v.type in _REAL)
+        if name not in tunable:
+            raise InputError(f"{self.name}: {name!r} is not a tunable Float64 parameter; tunable: "
+                             f"{', '.join(tunable) or 'none'}")
+        vr = [self._by_name[name].valueReference]
+        try:
+            if self.fmi_version == "2.0":
+                self._fmu.setReal(vr, [float(value)])
+            else:
+                self._fmu.setFloat64(vr, [float(value)])
+        except Exception as exc:
+            raise self._error(f"setting {name} = {value!r}", self._t_ns, exc) from None
+
     # -- the hot path -------------------------------------------------------------------
     def set_inputs(self, values: np.ndarray) -> None:
         if self._only_f64_inputs:                 # the common case, kept to one copy and one call
