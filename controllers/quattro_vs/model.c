@@ -85,6 +85,26 @@ static fc_status update(fc_instance *x, const char *fn)
     return FC_ERROR;
 }
 
+/* The gain (the one tunable parameter) set in Step Mode: the law uses it from the next sample on. The
+ * sample of the current instant, if taken, and a result waiting for its latency keep the old gain. */
+static fc_status tuned(fc_instance *x, unsigned int vr)
+{
+    char reason[400];
+    quattro_vs_values *v = VALUES(x);
+    qvs_sampler *s = &SELF(x)->sampler;
+    qvs_params p = s->law;
+    (void)vr;
+    p.lambda = v->lambda_;
+    if (qvs_check_params(&p, reason, sizeof reason) != QVS_STATUS_OK) {
+        v->lambda_ = s->law.lambda;   /* refused: the gain in force stays, and is what a read shows */
+        fc_error(x, x->fmi_version == 2 ? "fmi2SetReal" : "fmi3SetFloat64", "%s", reason);
+        return FC_ERROR;
+    }
+    s->law = p;
+    s->has_last = false;              /* a held result was computed with the old gain */
+    return FC_OK;
+}
+
 static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *result)
 {
     char reason[400];
@@ -115,4 +135,5 @@ const fc_model FC_MODEL = {
     .inputs_changed = inputs_changed,
     .update = update,
     .do_step = do_step,
+    .tuned = tuned,
 };

@@ -73,8 +73,9 @@ def _spec() -> ModelSpec:
               f"{law.STATUS_OK}: ok, {law.STATUS_DAMPED}: damped near a singularity, "
               f"{law.STATUS_INVALID}: invalid input (the other outputs hold their last valid values)",
               law.STATUS_OK, depends=every_input),
-        Block("lambda", "Float64", "parameter", "fixed", "gain lambda of eq. 17", _default_gain(), unit="1/s",
-              c_name="lambda_"),
+        # tunable: a master may change the gain between steps (a live viewer does); it acts from the next sample
+        Block("lambda", "Float64", "parameter", "tunable", "gain lambda of eq. 17; tunable, from the next sample on",
+              _default_gain(), unit="1/s", c_name="lambda_"),
         Block("l1", "Float64", "parameter", "fixed", "proximal arm length |A_i B_i|", g.l1, unit="m"),
         Block("l2", "Float64", "parameter", "fixed", "parallelogram rod length |B_i C_i|", g.l2, unit="m"),
         Block("r_A", "Float64", "parameter", "fixed", "radius of the motor points A_i", g.r_A, unit="m"),
