@@ -23,11 +23,12 @@ divergence monitor checks come from the scenario's ``[limits]``, as data.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from cosim.errors import InputError
 from cosim.master import Connection, Execution, System
 from cosim.master.faults import InputFault
 from cosim.master.monitor import Bound, DivergenceMonitor
@@ -67,11 +68,13 @@ class RunSummary(RunOutcome):
     final_position: list
     final_error_m: float
     converged: bool
+    #: what live viewers changed (cosim.live.input): {"t_ns", "kind" ("goal" or "parameter"), "name",
+    #: "value", "from_ns"}; ``goal`` is then the last goal set, the one the platform was steered to
+    steering: list = field(default_factory=list)
 
 
 def reference_table(s: Scenario):
     """Times (ns) and rows [u_d (12), P_d (3)] of the desired trajectory, at the controller period."""
-    from cosim.kinematics import inverse_kinematics, leg_directions
     start, goal = np.array(s.start), np.array(s.goal)
     if s.trajectory == "step":
         P = goal[None, :]
@@ -81,9 +84,23 @@ def reference_table(s: Scenario):
         times = np.arange(n + 1, dtype=np.int64) * s.period_ns
         frac = np.minimum(times * 1e-9 / s.trajectory_seconds, 1.0)
         P = start + frac[:, None] * (goal - start)
+    return times, _reference_rows(P)
+
+
+def reference_row(P) -> np.ndarray:
+    """The reference's row [u_d (12), P_d (3)] for a desired position P (3,) m, as a step's.
+
+    UnreachablePoseError (bad input) when P is out of the robot's reach. A live viewer's
+    new goal (cosim.live.input) is turned into the reference with it.
+    """
+    return _reference_rows(np.asarray(P, dtype=float).reshape(1, 3))[0]
+
+
+def _reference_rows(P: np.ndarray) -> np.ndarray:
+    from cosim.kinematics import inverse_kinematics, leg_directions
     q = inverse_kinematics(P)    # a straight line between reachable points can leave the workspace
     u_d = leg_directions(P, q)
-    return times, np.concatenate([u_d.reshape(len(P), 12), P], axis=1)
+    return np.concatenate([u_d.reshape(len(P), 12), P], axis=1)
 
 
 REFERENCE_PORTS = ports("u_d", "1", (4, 3), "desired leg direction") + ports("P_d", "m", 3,
@@ -125,11 +142,21 @@ def limits(s: Scenario) -> list[Bound]:
     return out
 
 
-def build(s: Scenario, *, record: bool = True, output: str | Path | None = None, quiet: bool = False):
+def build(s: Scenario, *, record: bool = True, output: str | Path | None = None, quiet: bool = False,
+          live=None, pace: float | None = None):
     """The system, observers and manipulators of a scenario.
+
+    ``live``: a cosim.live.LiveSession: the log's channels are served live, and its
+    ``inputs`` (for the Execution) take a viewer's goals and parameters in. ``pace``:
+    simulated seconds per wall-clock second (cosim.live.pacing), None for as fast as possible.
 
     Returns (system, observers, manipulators, log_path or None).
     """
+    if live is not None and not record:
+        raise InputError("a live run serves what its log records: record the run (drop --no-record)")
+    if pace is not None:
+        from cosim.live.pacing import check_factor
+        pace = check_factor(pace)
     from cosim.master.fmu import FMUParticipant
     from cosim.models import ensure_fmu
 
@@ -141,7 +168,11 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     measurement = FMUParticipant(fmu(s.measurement_fmu, "leg_directions"), "measurement", step_ns=s.period_ns,
                                  parameters=measurement_parameters(s))
     times, rows = reference_table(s)
-    reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
+    if live is not None:
+        from cosim.live.input import SteerableTable
+        reference = SteerableTable("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
+    else:
+        reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
     fmu_path = fmu(s.controller_fmu, "quattro_vs")
     if s.engine != "python":
         # build the kernel now if it is not there, so a first run's wall time (and RTF) is the run's;
@@ -179,26 +210,70 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
         metadata = {"scenario": s.as_dict()}
         if manipulators:
             metadata["faults"] = {f"fault{i}": m.describe() for i, m in enumerate(manipulators)}
-        observers.append(Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
-                                  scene_rate_hz=s.scene_rate))
+        from cosim.live.pacing import batch_s
+        recorder = Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
+                            scene_rate_hz=s.scene_rate, tee=live, batch_s=batch_s(pace, 0.05))
+        observers.append(recorder)
+        if live is not None:
+            _take_client_input(s, live, recorder, reference, (plant, measurement, controller), pace)
+    if pace is not None:
+        from cosim.live.pacing import Pacer
+        observers.append(Pacer(pace))     # after the recorder: a batch goes out, then the pacer waits
     return system, observers, manipulators, log_path
 
 
+def _take_client_input(s: Scenario, live, recorder, reference, fmus, pace) -> None:
+    """Set up what a live viewer may change: the goal, and the FMUs' tunable Float64 parameters."""
+    from cosim.live.input import ClientInput, Tunable
+    tunables = {}
+    for p in fmus:
+        for v in p.model_description.modelVariables:
+            if v.causality == "parameter" and v.variability == "tunable" and v.type in ("Real", "Float64"):
+                name = f"{p.name}.{v.name}"
+                initial = p.parameters.get(v.name, v.start)
+                check = _positive if name == "controller.lambda" else None   # what the control law accepts
+                tunables[name] = Tunable(p, v.name, float(initial), v.unit or "", check)
+    bounds = []
+    for j in range(3):
+        limit = s.limits.get(f"plant.P[{j + 1}]")
+        if limit is not None:
+            bounds.append((j, limit[0], limit[1], limit[2]))
+    # take input in every 50 ms of simulated time, or every tick of a paced run, on the reference's samples
+    from cosim.live.pacing import batch_s
+    every = int(round(batch_s(pace, 0.05) * 1e9))
+    every = max(1, -(-every // s.period_ns)) * s.period_ns
+    live.parameters = {name: t.initial for name, t in tunables.items()}
+    live.inputs = [ClientInput(live, recorder, every_ns=every, reference=reference, period_ns=s.period_ns,
+                               goal_row=reference_row, bounds=bounds, tunables=tunables)]
+
+
+def _positive(value: float) -> str | None:
+    return None if value > 0 else f"{value:g} must be positive (1/s)"
+
+
 def run(s: Scenario, *, record: bool = True, output=None, progress=None, quiet: bool = False,
-        observers=()) -> RunSummary:
+        observers=(), live=None, pace: float | None = None) -> RunSummary:
     """Build and run a scenario; the summary says how it ended.
 
     ``observers``: extra read-only observers (cosim.master.Observer), run before
-    the recorder; e.g. the sweep's per-run metrics.
+    the recorder; e.g. the sweep's per-run metrics. ``live``, ``pace``: see :func:`build`.
     """
-    system, built, manipulators, log_path = build(s, record=record, output=output, quiet=quiet)
-    observers = built[:1] + list(observers) + built[1:]      # monitor, the caller's, recorder
-    execution = Execution(system, observers, manipulators, progress=progress, engine=s.engine)
+    system, built, manipulators, log_path = build(s, record=record, output=output, quiet=quiet, live=live,
+                                                  pace=pace)
+    observers = built[:1] + list(observers) + built[1:]      # monitor, the caller's, recorder (, pacer)
+    execution = Execution(system, observers, manipulators, progress=progress, engine=s.engine,
+                          inputs=live.inputs if live is not None else ())
     result = execution.run(s.duration_ns)
     P = np.array([system.outputs[system.signal("plant", f"P[{j}]")] for j in (1, 2, 3)])
-    error = float(np.linalg.norm(P - np.array(s.goal)))
+    goal, steering = list(s.goal), []
+    for inp in (live.inputs if live is not None else ()):
+        for t_ns, kind, name, value, from_ns in getattr(inp, "applied", ()):
+            steering.append({"t_ns": t_ns, "kind": kind, "name": name, "value": value, "from_ns": from_ns})
+            if kind == "goal":
+                goal = list(value)
+    error = float(np.linalg.norm(P - np.array(goal)))
     converged = (not result.faulted) and bool(np.isfinite(error)) and error <= s.tolerance
-    return RunSummary(scenario=s.name, legs=list(s.legs), goal=list(s.goal), final_position=P.tolist(),
+    return RunSummary(scenario=s.name, legs=list(s.legs), goal=goal, steering=steering, final_position=P.tolist(),
                       final_error_m=error, converged=converged, stop_reason=result.stop_reason,
                       faulted=result.faulted, log=str(log_path) if log_path else None,
                       real_time_factor=result.real_time_factor, sim_time_s=result.t_end_ns * 1e-9,

@@ -538,15 +538,17 @@ def build(desc: Description, overrides=(), *, source: str = "", name: str | None
                     "name": name, "duration_key": "DefaultExperiment stopTime"}
 
 
-def run(path, *, overrides=(), record: bool = True, output=None, progress=None):
-    """Run an SSP (archive, folder or .ssd) recorded like any system; returns a SystemSummary."""
+def run(path, *, overrides=(), record: bool = True, output=None, progress=None, live=None, pace=None):
+    """Run an SSP (archive, folder or .ssd) recorded like any system; returns a SystemSummary.
+
+    ``live``, ``pace``: served live and paced as a system file (cosim.systemfile.run)."""
     from cosim.systemfile import execute
     path = Path(path)
     with opened(path) as ssd:
         desc = read(ssd, label=str(path))
         system, settings = build(desc, overrides, source=str(path), name=path.stem if path.suffix else path.name)
         return execute(system, settings, source=path, files=desc.files, record=record, output=output,
-                       progress=progress)
+                       progress=progress, live=live, pace=pace)
 
 
 def is_ssp(path) -> bool:

@@ -260,24 +260,40 @@ def load(path, overrides=()):
     return system, settings, text
 
 
-def run(path, *, overrides=(), record: bool = True, output=None, progress=None) -> SystemSummary:
-    """Run a system file; the summary says how it ended and holds every final output."""
+def run(path, *, overrides=(), record: bool = True, output=None, progress=None, live=None,
+        pace: float | None = None) -> SystemSummary:
+    """Run a system file; the summary says how it ended and holds every final output.
+
+    ``live`` (a cosim.live.LiveSession) serves the log's channels live (a system file has no
+    reference to steer: clients only watch); ``pace``: simulated seconds per wall-clock second.
+    """
     system, settings, text = load(path, overrides)
     return execute(system, settings, source=path, files=[("system.toml", "application/toml", text.encode())],
-                   record=record, output=output, progress=progress)
+                   record=record, output=output, progress=progress, live=live, pace=pace)
 
 
 def execute(system, settings: dict, *, source, files=(), record: bool = True, output=None,
-            progress=None) -> SystemSummary:
+            progress=None, live=None, pace: float | None = None) -> SystemSummary:
     """Run a built system with its monitor and recorder: the one path of system files and SSPs.
 
     ``settings`` as :func:`load` makes them (duration_ns, engine, limits, output, name, and
     optionally duration_key: how the file names its duration, for the message when it is off the
     master step's grid); ``files`` are (name, media type, bytes) attached to the log before each
-    FMU's modelDescription.xml. Terminates every participant when the run cannot start.
+    FMU's modelDescription.xml. Terminates every participant when the run cannot start. ``live``,
+    ``pace``: as for :func:`run`.
     """
     from cosim.master import Execution
     from cosim.master.monitor import Bound, DivergenceMonitor
+    try:
+        if live is not None and not record:
+            raise InputError("a live run serves what its log records: record the run (drop --no-record)")
+        if pace is not None:
+            from cosim.live.pacing import check_factor
+            pace = check_factor(pace)
+    except InputError:
+        for p in system.participants:
+            p.terminate()
+        raise
     bounds = [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in settings["limits"].items()]
     try:
         duration_ns, step_ns = settings["duration_ns"], system.master_step_ns
@@ -305,12 +321,17 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
         scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
         metadata = {"system": {"file": str(source), "duration_ns": settings["duration_ns"],
                                "engine": settings["engine"]}}
+        from cosim.live.pacing import batch_s
         try:
-            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene))
+            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene, tee=live,
+                                      batch_s=batch_s(pace, 0.05)))
         except InputError:
             for p in system.participants:
                 p.terminate()
             raise
+    if pace is not None:
+        from cosim.live.pacing import Pacer
+        observers.append(Pacer(pace))
     execution = Execution(system, observers, progress=progress, engine=settings["engine"])
     result = execution.run(settings["duration_ns"])
     finals = {p.name: dict(zip([port.name for port in p.outputs], final_values(system, p)))

@@ -28,7 +28,7 @@ DESCRIPTION = ("Co-simulation of the Adept Quattro's visual servoing by leg obse
                "bad input is one line on stderr and exit status 2.")
 
 # verb modules, in the order `cosim --help` lists them
-_MODULES = ["kinematics", "plant", "run", "sweep", "fmu", "ssp", "analysis", "log", "paper"]
+_MODULES = ["kinematics", "plant", "run", "replay", "sweep", "fmu", "ssp", "analysis", "log", "paper"]
 
 
 class _Parser(argparse.ArgumentParser):

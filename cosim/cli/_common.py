@@ -69,6 +69,50 @@ def mm(x: float) -> str:
     return f"{0.0 if abs(v) < 5e-4 else v:.3f}"
 
 
+def port_type(text: str) -> int:
+    """argparse type: a TCP port, 0 for any free one."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1 to 65535, or 0 for any free port)") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port number (1 to 65535, or 0 for any free port)")
+    return value
+
+
+def add_live(parser: argparse.ArgumentParser, what: str, *, pace_default=None) -> None:
+    """The live options: serve over the Foxglove WebSocket protocol, and pace against the wall clock."""
+    from cosim.live.server import DEFAULT_RATE_HZ
+    g = parser.add_argument_group("live view (Foxglove WebSocket protocol, foxglove-sdk's server)")
+    g.add_argument("--live", action="store_true", help=what)
+    g.add_argument("--host", help="address to listen on with --live (default 127.0.0.1: this machine only; "
+                                  "0.0.0.0: every interface)")
+    g.add_argument("--port", type=port_type, help="port to listen on with --live (default 8765; 0: any free port, "
+                                                  "printed)")
+    g.add_argument("--live-rate", type=positive_float, metavar="HZ",
+                   help=f"live messages per channel per simulated second, at most (default {DEFAULT_RATE_HZ:g}; "
+                        "the log keeps every message)")
+    default = "" if pace_default is None else f" (default {pace_default:g})"
+    g.add_argument("--pace", type=positive_float, metavar="FACTOR", default=pace_default,
+                   help="simulated seconds per wall-clock second: 1 = real time, 0.5 = half speed" + default
+                        + ("; without it, as fast as possible" if pace_default is None else ""))
+
+
+def live_session(args, *, always: bool = False):
+    """The LiveSession the live options ask for, or None; bad combinations are bad input."""
+    from cosim.live.session import LiveSession
+    if not (args.live or always):
+        given = [flag for flag, value in (("--host", args.host), ("--port", args.port),
+                                          ("--live-rate", args.live_rate)) if value is not None]
+        if given:
+            raise InputError(f"{', '.join(given)} only go with --live")
+        return None
+    if getattr(args, "no_record", False):
+        raise InputError("--live serves what the run's log records: drop --no-record")
+    kwargs = {} if args.live_rate is None else {"rate_hz": args.live_rate}
+    return LiveSession(host=args.host or "127.0.0.1", port=8765 if args.port is None else args.port, **kwargs)
+
+
 def add_camera(parser: argparse.ArgumentParser) -> None:
     """The camera options of the verbs that take eq. 21 with a camera."""
     g = parser.add_argument_group("camera (eq. 21 with the direction errors of a camera instead of the cone)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 import time
 
-from cosim.cli._common import add_json, mm, print_json
+from cosim.cli._common import add_json, add_live, live_session, mm, print_json
 
 #: wall time between two progress lines when stderr is not a terminal (s)
 PROGRESS_EVERY_S = 5.0
@@ -30,6 +30,8 @@ def register(subparsers) -> None:
     p.add_argument("--long", action="store_true",
                    help="allow a duration beyond 600 s of simulated time (refused without it, to catch a "
                         "mistyped duration)")
+    add_live(p, "the run serves every channel of its log live (Foxglove WebSocket protocol) while it runs; "
+                "a viewer may publish a new goal on /goal and set controller.lambda (docs/foxglove.md)")
     add_json(p)
     p.set_defaults(handler=_run)
 
@@ -43,12 +45,17 @@ def _run(args) -> int:
         return _run_system(args, overrides, ssp.run)
     if systemfile.is_system_file(scenario.read_toml(args.scenario)[1]):
         return _run_system(args, overrides, systemfile.run)
+    live = live_session(args)
     s = scenario.load(args.scenario, overrides, max_duration_s=None if args.long else DURATION.high)
     if not args.no_record:
         output_file(args.output or s.output_path, "log")
     report = _progress(s.duration, terminal=sys.stderr.isatty(), bar=not args.json)
+    if live is not None:
+        live.on_ready = lambda url: _say(report, f"live            {url} (Foxglove: Open connection, Foxglove "
+                                                 "WebSocket); goals on /goal as {\"position_m\": [x, y, z]}")
     try:
-        summary = simulation.run(s, record=not args.no_record, output=args.output, progress=report)
+        summary = simulation.run(s, record=not args.no_record, output=args.output, progress=report, live=live,
+                                 pace=args.pace)
     finally:
         if report is not None:
             report.close()
@@ -58,7 +65,15 @@ def _run(args) -> int:
         P = summary.final_position
         print(f"scenario        {summary.scenario} (legs {','.join(map(str, summary.legs))})")
         print(f"final position  ({mm(P[0])}, {mm(P[1])}, {mm(P[2])}) mm")
+        for change in summary.steering:
+            at = f"at t = {change['t_ns'] * 1e-9:.3f} s"
+            if change["kind"] == "goal":
+                g = change["value"]
+                print(f"steered         {at}: goal ({mm(g[0])}, {mm(g[1])}, {mm(g[2])}) mm from a viewer")
+            else:
+                print(f"steered         {at}: {change['name']} = {change['value']:g} from a viewer")
         print(f"final error     {mm(summary.final_error_m)} mm from the goal "
+              f"{'set last ' if any(c['kind'] == 'goal' for c in summary.steering) else ''}"
               f"({'converged' if summary.converged else 'not converged'})")
         _print_outcome(summary)
     return _status(summary)
@@ -66,7 +81,12 @@ def _run(args) -> int:
 
 def _run_system(args, overrides, run) -> int:
     """A system file or an SSP (``run`` is systemfile.run or ssp.run): the same summary."""
-    summary = run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output)
+    live = live_session(args)
+    if live is not None:
+        live.on_ready = lambda url: _say(None, f"live            {url} (Foxglove: Open connection, Foxglove "
+                                               "WebSocket)")
+    summary = run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output, live=live,
+                  pace=args.pace)
     if args.json:
         print_json(summary.as_json())
     else:
@@ -87,6 +107,15 @@ def _print_outcome(summary) -> None:
     print(f"log             {summary.log or '(not recorded)'}")
     print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
           f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
+
+
+def _say(report, line: str) -> None:
+    """A line on stderr, above the progress bar if there is one (a tqdm bar writes it)."""
+    from tqdm import tqdm
+    if isinstance(report, tqdm):
+        report.write(line, file=sys.stderr)
+    else:
+        print(line, file=sys.stderr, flush=True)
 
 
 def _status(summary) -> int:
