@@ -12,8 +12,8 @@ import time
 # the camera benchmark renders headless: MuJoCo reads MUJOCO_GL when it is first imported (by any benchmark)
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-MODULES = ["bench_plant", "bench_fidelity", "bench_fmu", "bench_cosim", "bench_kinematics", "bench_analysis",
-           "bench_sweep", "bench_camera", "bench_recording"]
+MODULES = ["bench_plant", "bench_fidelity", "bench_fmu", "bench_cosim", "bench_live", "bench_kinematics",
+           "bench_analysis", "bench_sweep", "bench_camera", "bench_recording"]
 
 
 def machine() -> dict:

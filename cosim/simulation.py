@@ -238,9 +238,10 @@ def _take_client_input(s: Scenario, live, recorder, reference, fmus, pace) -> No
         limit = s.limits.get(f"plant.P[{j + 1}]")
         if limit is not None:
             bounds.append((j, limit[0], limit[1], limit[2]))
-    # take input in every 50 ms of simulated time, or every tick of a paced run, on the reference's samples
-    from cosim.live.pacing import batch_s
-    every = int(round(batch_s(pace, 0.05) * 1e9))
+    # take input in every 100 ms of simulated time (where the compiled engine returns anyway, so an
+    # unpaced run is cut no more often), or every tick of a paced run; on the reference's samples
+    from cosim.live.pacing import TICK_S
+    every = int(round((0.1 if pace is None else min(0.1, pace * TICK_S)) * 1e9))
     every = max(1, -(-every // s.period_ns)) * s.period_ns
     live.parameters = {name: t.initial for name, t in tunables.items()}
     live.inputs = [ClientInput(live, recorder, every_ns=every, reference=reference, period_ns=s.period_ns,

@@ -27,11 +27,13 @@ the clients as status messages (the viewer shows them as problems).
 from __future__ import annotations
 
 import errno
+import select
 import socket
 import threading
 import time
 
 import numpy as np
+from foxglove import Parameter, StatusLevel
 from foxglove.websocket import ServerListener
 
 from cosim.errors import InputError
@@ -121,6 +123,10 @@ class LiveSink(ChannelSink):
         self._bin_ns = max(1, int(round(1e9 / rate_hz)))
         self._last_bin: dict = {}
         self._outbox = outbox
+        # a poll object made once: Connection.poll builds a selector per call (~0.2 ms), this is ~1 us
+        self._outbox_ready = select.poll()
+        if outbox is not None:
+            self._outbox_ready.register(outbox.fileno(), select.POLLIN)
         self._listener = _Listener(inbox, dict(parameters or {}))
         self._capabilities = [Capability.Time]
         if inbox is not None:
@@ -218,7 +224,6 @@ class LiveSink(ChannelSink):
         self._server.broadcast_time(int(t_ns))
 
     def event(self, t_ns: int, level: str, message: str) -> None:
-        from foxglove import StatusLevel
         self.start()
         super().event(t_ns, level, message)
         if level in ("warning", "error", "fatal"):
@@ -233,9 +238,8 @@ class LiveSink(ChannelSink):
     def _answers(self) -> None:
         """Publish the parameter values the simulating process has decided since the last call."""
         outbox = self._outbox
-        if outbox is None:
+        if outbox is None or not self._outbox_ready.poll(0):
             return
-        from foxglove import Parameter
         changed = []
         while outbox.poll():
             kind, name, value = outbox.recv()
@@ -306,12 +310,10 @@ class _Listener(ServerListener):
         self._send(("message", topic, int(client.id), bytes(data)))
 
     def on_get_parameters(self, client, param_names: list, request_id=None) -> list:
-        from foxglove import Parameter
         return [Parameter(name, value=value) for name, value in self.parameters.items()
                 if not param_names or name in param_names]
 
     def on_set_parameters(self, client, parameters: list, request_id=None) -> list:
-        from foxglove import Parameter
         for p in parameters:
             try:
                 value = p.get_value()

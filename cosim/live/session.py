@@ -18,6 +18,7 @@ Typical use (what ``cosim run --live`` does)::
 from __future__ import annotations
 
 import multiprocessing
+import select
 from typing import Callable
 
 from cosim.errors import InputError
@@ -59,6 +60,8 @@ class LiveSession:
         self.url: str | None = None
         self._inbox, self._inbox_send = multiprocessing.Pipe(duplex=False)
         self._outbox_recv, self._outbox = multiprocessing.Pipe(duplex=False)
+        self._inbox_ready = select.poll()
+        self._inbox_ready.register(self._inbox.fileno(), select.POLLIN)
 
     # -- the recorder's tee -----------------------------------------------------------------
     def open(self) -> LiveSink:
@@ -78,6 +81,8 @@ class LiveSession:
     # -- the run's side -----------------------------------------------------------------------
     def receive(self) -> list:
         """What clients sent since the last call (cosim.live.server's inbox items), without waiting."""
+        if not self._inbox_ready.poll(0):     # the common case, in ~1 us (Connection.poll: ~0.2 ms)
+            return []
         items = []
         while self._inbox.poll():
             items.append(self._inbox.recv())
