@@ -18,7 +18,9 @@ cost lands, whatever the load.
 ``live_ratio`` and ``live_client_ratio`` are medians over repetitions of the run's
 stepping (wall time less its start and stop: forking the writer, starting the server,
 the client connecting, closing the log) against the plain run of the same repetition;
-the whole runs' ratios are beside them. Also: messages per simulated second in the
+``..._ratio_best`` is the fastest stepping of each over the fastest plain one (robust to
+load spikes from other programs); the whole runs' ratios are beside them (with a client,
+its start includes starting the client process and its stop the server's 0.25 s linger). Also: messages per simulated second in the
 log and to the client, and the client's share per topic (the thinning).
 """
 from __future__ import annotations
@@ -77,7 +79,9 @@ def _run(s, path: Path, stats: dict, name: str, live: bool, client: bool):
         stats["engine_" + name] = r.engine
         proc = pending.pop("client", None)
         if proc is not None:
-            stats["client_counts"] = json.loads(proc.stdout.read().strip().splitlines()[-1])
+            report = json.loads(proc.stdout.read().strip().splitlines()[-1])
+            stats["client_counts"] = report["counts"]
+            stats.setdefault("client_cpu", []).append(report["cpu_s"])
             proc.wait(timeout=30)
     fn.prepare = prepare
     return fn
@@ -93,8 +97,8 @@ def run(quick: bool = False) -> dict:
     from cosim.models import ensure_fmu
     for model in ("quattro_mujoco", "leg_directions", "quattro_vs"):
         ensure_fmu(model, 2, quiet=True)
-    reps = 3 if quick else 7
-    sim_s = 1.0 if quick else 2.0
+    reps = 3 if quick else 15
+    sim_s = 1.0 if quick else 4.0
     tmp = Path(tempfile.mkdtemp(prefix="bench_live_"))
     s = scenario.load(_SCENARIO, [f"duration={sim_s}"])
     stats: dict = {}
@@ -107,6 +111,8 @@ def run(quick: bool = False) -> dict:
     out: dict = {"live_plain_s_per_sim_s": float(np.median(stats["plain"])) / sim_s}
     for name in [n for n in runs if n != "plain"]:
         out[f"{name}_ratio"] = float(np.median([a / b for a, b in zip(stats[name], stats["plain"])]))
+        # the fastest of each against the fastest plain run: what is left when the load of others is not
+        out[f"{name}_ratio_best"] = float(min(stats[name]) / min(stats["plain"]))
         out[f"{name}_ratio_whole_run"] = float(np.median([a / b for a, b in zip(whole[name], whole["plain"])]))
         out[f"{name}_s_per_sim_s"] = float(np.median(stats[name])) / sim_s
         out[f"{name}_engine"] = stats["engine_" + name]
@@ -121,6 +127,7 @@ def run(quick: bool = False) -> dict:
     if client:
         counts = stats["client_counts"]
         out["live_client_messages_per_sim_s"] = sum(counts.values()) / sim_s
+        out["live_client_process_cpu_s_per_sim_s"] = float(np.median(stats["client_cpu"])) / sim_s
         for topic in ("/plant", "/controller", "/tf"):
             out[f"live_client_share{topic.replace('/', '_')}"] = counts.get(topic, 0) / per_topic[topic]
     else:

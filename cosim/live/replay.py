@@ -17,6 +17,7 @@ from pathlib import Path
 
 from cosim.errors import InputError, LogError
 from cosim.live.pacing import Clock, check_factor
+from cosim.live.server import SEND_EVERY_S
 
 #: after the first subscription, how long a waiting replay lets the viewer subscribe to the rest (s)
 SETTLE_S = 0.5
@@ -84,7 +85,7 @@ def replay(path, session, *, pace: float = 1.0, wait_s: float | None = None, wai
                 waiting()
             if sink.wait_for_subscriber(None if wait_s == float("inf") else wait_s):
                 time.sleep(SETTLE_S)     # a viewer subscribes to its panels' topics one after another
-        clock = Clock(pace, min_sleep_s=0.002)
+        clock = Clock(pace, min_sleep_s=SEND_EVERY_S)   # messages go out in bursts, as a run's
         counts = {"read": 0, "sent": 0}
         span = [None, None]
         wall0 = time.perf_counter()

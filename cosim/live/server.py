@@ -9,11 +9,16 @@ channel metadata as the log, so a layout made for a log works live.
 
 Thinning, for the viewer only. A channel's messages go out live at most
 ``rate_hz`` per second of simulated time: the first message of each
-``1 / rate_hz`` interval of log time (10 ms at the default 100 Hz), per
-channel. At the project's rates /plant (2 kHz) keeps one message in 20,
-/measurement, /reference and /controller (1 kHz) one in 10; /tf (30 Hz),
-/scene (1 Hz) and /events pass whole. A channel no client subscribes to costs
-nothing: it is skipped before thinning. The log never sees any of this.
+``1 / rate_hz`` interval of log time (20 ms at the default 50 Hz), per
+channel. At the project's rates /plant (2 kHz) keeps one message in 40,
+/measurement, /reference and /controller (1 kHz) one in 20; /tf (30 Hz),
+/scene (1 Hz) and /events pass whole. 50 Hz resolves the loop's responses
+(time constant 1/lambda = 0.2 s) in a plot, and each message sent costs the
+server about 20 us of CPU with a client subscribed (benchmarks/bench_live.py):
+a viewer gets what it can show, the simulation keeps its core. A channel no
+client subscribes to costs nothing: it is skipped before thinning. The log
+never sees any of this. Messages go out in bursts at most every
+``SEND_EVERY_S`` of wall time (see there).
 
 Client input. The server lets clients publish (``clientPublish``) and get and
 set parameters (``parameters``); what they send goes, untouched, to the
@@ -27,6 +32,7 @@ the clients as status messages (the viewer shows them as problems).
 from __future__ import annotations
 
 import errno
+import logging
 import select
 import socket
 import threading
@@ -43,10 +49,14 @@ from cosim.recording.sink import ChannelSink
 GOAL_TOPIC = "/goal"
 GOAL_EXAMPLE = '{"position_m": [0.0, -0.25, -0.7]}'
 #: default live rate per channel (Hz of simulated time)
-DEFAULT_RATE_HZ = 100.0
+DEFAULT_RATE_HZ = 50.0
 SERVER_NAME = "quattro-cosim"
 #: how long a server with clients stays up after its last message (s)
 LINGER_S = 0.25
+#: wall time between two bursts of live messages (s): each burst wakes the server's sending
+#: threads once (about 0.4 ms of CPU here), so an unpaced run's batches, a few ms apart, are
+#: sent together; a paced run's (every 20 ms) go one by one
+SEND_EVERY_S = 0.015
 
 
 def check_address(host: str, port: int) -> None:
@@ -139,6 +149,9 @@ class LiveSink(ChannelSink):
         # subscribed to within a millisecond can be refused by foxglove-sdk 0.30's server as
         # unknown; registering first avoids that for every channel of the log.)
         self._reserved = reserve(host, port)
+        # what the SDK logs about single clients (a browser killed without closing its connection) is
+        # no news for the run or its user; the server's own failures come back as exceptions
+        logging.getLogger("foxglove.websocket").setLevel(logging.CRITICAL)
         port = self._reserved.getsockname()[1]
         self._host = host
         self._server = None
@@ -146,6 +159,7 @@ class LiveSink(ChannelSink):
         #: where the server listens (Tee.info): host, port, url
         self.info = {"host": host, "port": port, "url": f"ws://{shown}:{port}"}
         self._closed = False
+        self._pending, self._flushed, self._time = [], 0.0, None
 
     def start(self) -> None:
         """Start serving (the first message does it; call it to serve before any)."""
@@ -201,11 +215,27 @@ class LiveSink(ChannelSink):
             scene_poses = [p for p, k in zip(scene_poses, keep.tolist()) if k]
         else:
             scene_times, scene_poses = [], []
-        written = super().batch(kept, scene_times, scene_poses)
         ends = [int(t[-1]) for _, t, _, _ in streams if len(t)]
+        if kept or scene_times:
+            self._pending.append((kept, scene_times, scene_poses))
         if ends:
-            self._server.broadcast_time(max(ends))
-        return written
+            self._time = max(ends) if self._time is None else max(max(ends), self._time)
+        if time.perf_counter() - self._flushed >= SEND_EVERY_S:
+            self._flush()
+        return sum(len(t) for _, t, _, _ in kept) + len(scene_times)
+
+    def flush(self) -> None:
+        """Send what is pending now (the recorder flushes the log every simulated second)."""
+        self._flush()
+
+    def _flush(self) -> None:
+        """Send what is pending, in one burst (see SEND_EVERY_S)."""
+        pending, self._pending = self._pending, []
+        for kept, scene_times, scene_poses in pending:
+            super().batch(kept, scene_times, scene_poses)
+        if self._time is not None:
+            self._server.broadcast_time(self._time)
+        self._flushed = time.perf_counter()
 
     def log(self, index: int, data: bytes, t_ns: int, thin: bool = True) -> bool:
         """One message of channel ``index`` (a replay), thinned like a batch unless not ``thin``;
@@ -225,6 +255,7 @@ class LiveSink(ChannelSink):
 
     def event(self, t_ns: int, level: str, message: str) -> None:
         self.start()
+        self._flush()                # in time order: the signals up to now first
         super().event(t_ns, level, message)
         if level in ("warning", "error", "fatal"):
             self._server.publish_status(message, StatusLevel.Warning if level == "warning" else StatusLevel.Error)
@@ -256,6 +287,7 @@ class LiveSink(ChannelSink):
         if self._server is None:
             self._reserved.close()
             return
+        self._flush()
         if self._listener.subscribed.is_set():
             time.sleep(LINGER_S)     # the last messages are still on their way to the clients
         for ch, _ in self._logs:

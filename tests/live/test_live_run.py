@@ -97,13 +97,13 @@ def test_what_is_served_is_the_log_s_own_bytes_thinned_per_channel(live_and_plai
                 assert payload in logged[topic][t], (topic, t)
         if topic in ("/plant", "/measurement", "/reference", "/controller"):
             bins = [t // bin_ns for t in times]
-            assert len(set(bins)) == len(bins)                 # at most one message per 10 ms of log time
+            assert len(set(bins)) == len(bins)                 # at most one message per 20 ms of log time
             # and it is the first message of its interval
             firsts = {}
             for t in sorted(logged[topic]):
                 firsts.setdefault(t // bin_ns, t)
             assert all(firsts[b] == t for b, t in zip(bins, times))
-    # a client connected from the start: /plant (2 kHz) comes at 100 Hz, 1 in 20
+    # a client connected from the start: /plant (2 kHz) comes at 50 Hz, 1 in 40
     plant = len(served.client.messages["/plant"])
     assert 0.5 * DURATION_S * DEFAULT_RATE_HZ <= plant <= DURATION_S * DEFAULT_RATE_HZ + 1
     assert len(served.client.messages["/events"]) >= 1       # the log topic is never thinned

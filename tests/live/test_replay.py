@@ -4,6 +4,7 @@ from __future__ import annotations
 import pytest
 
 from cosim import scenario, simulation
+from cosim.live.server import DEFAULT_RATE_HZ
 from tests.live.conftest import SIM1, run_cli, serve
 from tests.live.test_live_run import read_mcap
 
@@ -32,10 +33,10 @@ def test_a_replay_serves_every_channel_with_the_log_s_schemas_and_bytes(log):
     assert set(got) == set(recorded["channels"])
     for topic, received in got.items():
         assert all(payload in by_time[topic, t] for t, payload in received), topic
-    # the replay waited for the client: it got every event, and /plant at 100 Hz of log time
+    # the replay waited for the client: it got every event, and /plant at 50 Hz of log time
     events = [m for m in recorded["messages"] if m[0] == "/events"]
     assert len(got["/events"]) == len(events)
-    assert 95 <= len(got["/plant"]) <= 101
+    assert len(got["/plant"]) == DEFAULT_RATE_HZ + 1          # 0, 20 ms, ..., 1 s
 
 
 def test_a_damaged_log_replays_up_to_its_damage(log, tmp_path):

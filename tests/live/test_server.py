@@ -42,6 +42,7 @@ def test_each_channel_goes_out_at_most_rate_hz_per_second_of_log_time_the_first_
         half = len(t) // 2 + 7                                # a batch boundary inside an interval
         sink.batch([_stream(a, t[:half]), _stream(b, t2[:500])], [], [])
         sink.batch([_stream(a, t[half:]), _stream(b, t2[500:])], [], [])
+        sink.flush()                                          # batches close together go out as one burst
         assert client.wait_for(lambda: client.topics() == {"/a": 100, "/b": 100}, 10), client.topics()
         for topic in ("/a", "/b"):
             times = [m[0] for m in client.messages[topic]]
