@@ -114,3 +114,15 @@ def test_a_goal_steps_the_reference_at_the_next_sample_alike_on_both_engines(tmp
         assert np.array_equal(compiled[name].values, python[name].values), name
     assert cs.steering == ps.steering == [{"t_ns": 0, "kind": "goal", "name": GOAL_TOPIC, "value": GOAL,
                                            "from_ns": 1_000_000}]
+
+
+def test_a_goal_replaces_the_rest_of_a_line_trajectory(tmp_path):
+    live = LiveSession(port=0)
+    s = scenario.load(SIM1, ["duration=0.4", "trajectory='line'", "trajectory_time=0.3"])
+    _, rows = simulation.reference_table(s)
+    live._inbox_send.send(("message", GOAL_TOPIC, 3, b'{"position_m": [0.05, -0.2, -0.75]}'))
+    simulation.run(s, output=tmp_path / "line.mcap", quiet=True, live=live)
+    ref = read_log(tmp_path / "line.mcap")["reference"]
+    P_d = ref.group("P_d")
+    assert np.array_equal(P_d[0], rows[0, 12:])                   # the line's first row at t = 0, then
+    assert np.all(P_d[ref.t_ns >= 1_000_000] == GOAL)           # the goal from the next sample: no more line
