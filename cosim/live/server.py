@@ -205,6 +205,8 @@ class LiveSink(ChannelSink):
             keep = self._keep(c, times)
             if keep.all():
                 kept.append((c, times, data, size))
+            elif keep.any() and size is None:         # messages of varying size (strings), one by one
+                kept.append((c, times[keep], [m for m, k in zip(data, keep.tolist()) if k], None))
             elif keep.any():
                 rows = np.frombuffer(data, dtype=np.uint8).reshape(len(times), size)[keep]
                 kept.append((c, times[keep], rows.tobytes(), size))

@@ -442,7 +442,7 @@ class FMUParticipant(Participant):
         FMUError if the FMU refuses the value.
         """
         tunable = sorted(v.name for v in self.model_description.modelVariables
-                         if v.causality == "parameter" and v.variability == "tunable" and v.type in _REAL)
+                         if v.causality == "parameter" and v.variability == "tunable" and v.type in ("Real", "Float64"))
         if name not in tunable:
             raise InputError(f"{self.name}: {name!r} is not a tunable Float64 parameter; tunable: "
                              f"{', '.join(tunable) or 'none'}")

@@ -8,6 +8,7 @@ log of a paced live run equals the log of the same run, unpaced and not live).
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 import os
 import subprocess
@@ -17,9 +18,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from cosim import scenario, simulation
 from cosim.live.server import DEFAULT_RATE_HZ
-from tests.live.conftest import ROOT, SIM1, serve
+from tests.live.conftest import ROOT, SIM1, run_cli, serve
 
 DURATION_S = 2.0
 
@@ -49,8 +49,8 @@ def live_and_plain(tmp_path_factory):
     live_log, plain_log = out / "live.mcap", out / "plain.mcap"
     served = serve(["run", SIM1, "--set", f"duration={DURATION_S}", "-o", live_log, "--live", "--port", "0",
                     "--pace", "2"])
-    s = scenario.load(SIM1, [f"duration={DURATION_S}"])
-    simulation.run(s, output=plain_log, quiet=True)
+    plain = run_cli(["run", SIM1, "--set", f"duration={DURATION_S}", "-o", plain_log])
+    assert plain.returncode == 0, plain.stderr
     return served, live_log, plain_log
 
 
@@ -118,6 +118,16 @@ def test_the_log_of_a_live_run_equals_the_log_of_the_same_run_without_live(live_
     assert live["metadata"] == plain["metadata"]
     assert [a[:3] for a in live["attachments"]] == [a[:3] for a in plain["attachments"]]
     assert [a[3] for a in live["attachments"]] == [a[3] for a in plain["attachments"]]
+
+
+def test_unpaced_the_log_of_a_live_run_with_a_client_is_the_same_file_byte_for_byte(live_and_plain, tmp_path):
+    # the recorder's batches and chunks fall where they fall without --live: the same bytes
+    _, _, plain_log = live_and_plain
+    live_log = tmp_path / "unpaced.mcap"
+    served = serve(["run", SIM1, "--set", f"duration={DURATION_S}", "-o", live_log, "--live", "--port", "0"])
+    assert served.returncode == 0, served.stderr
+    assert sum(served.client.topics().values()) > 0           # a client was there and received messages
+    assert hashlib.sha256(live_log.read_bytes()).digest() == hashlib.sha256(plain_log.read_bytes()).digest()
 
 
 # -- the shared tool's browser-less check of a live server (skipped where it is not installed) -------

@@ -81,3 +81,21 @@ def test_pacing_turns_come_every_20_ms_of_wall_time_and_batches_shrink_to_match(
     assert Pacer(1.0).live_every_ns == Pacer(1.0).sample_every_ns == 20_000_000
     assert Pacer(0.5).live_every_ns == 10_000_000
     assert batch_s(None, 0.05) == 0.05 and batch_s(1.0, 0.05) == 0.02 and batch_s(10.0, 0.05) == 0.05
+
+
+def test_messages_of_varying_size_are_thinned_too():
+    sink = LiveSink("127.0.0.1", 0, rate_hz=100.0)
+    a = _channel(sink, "/s")
+    sink.start()
+    client = FoxgloveClient(sink.info["url"])
+    try:
+        assert client.wait_for(lambda: sink._subscribed(a), 10)
+        times = np.arange(0, 100_000_000, 1_000_000)              # 1 kHz for 0.1 s
+        messages = [schemas.CDR_HEADER + bytes(8 * (1 + k % 3)) for k in range(len(times))]
+        sink.batch([(a, times, messages, None)], [], [])
+        sink.flush()
+        assert client.wait_for(lambda: client.topics() == {"/s": 10}, 10), client.topics()
+        assert [p for _, p in client.messages["/s"]] == messages[::10]
+    finally:
+        client.close()
+        sink.close()
