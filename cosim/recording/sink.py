@@ -250,7 +250,8 @@ def _child(conn, parent_end, args, also=None) -> None:
 
 
 class ProcessSink:
-    """An McapSink in a child process; same calls, forwarded in order."""
+    """The log's sink (an McapSink, or a Tee of it and a second consumer) in a child process; same calls,
+    forwarded in order."""
 
     def __init__(self, path: str, chunk_size: int, compression: str, context, also=None):
         # imported here, once per process, so that each forked writer has it (else ~10 ms a run)
