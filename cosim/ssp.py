@@ -41,6 +41,7 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
+from cosim import ranges
 from cosim.errors import BadFMUError, InputError, ScenarioError, WiringError
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -538,15 +539,19 @@ def build(desc: Description, overrides=(), *, source: str = "", name: str | None
                     "name": name, "duration_key": "DefaultExperiment stopTime"}
 
 
-def run(path, *, overrides=(), record: bool = True, output=None, progress=None):
-    """Run an SSP (archive, folder or .ssd) recorded like any system; returns a SystemSummary."""
+def run(path, *, overrides=(), record: bool = True, output=None, progress=None, live=None, pace=None,
+        max_duration_s: float | None = ranges.DURATION.high):
+    """Run an SSP (archive, folder or .ssd) recorded like any system; returns a SystemSummary.
+
+    ``live``, ``pace``, ``max_duration_s`` (cosim.ranges.DURATION's 600 s; None for a long run): as
+    for a system file (cosim.systemfile.run)."""
     from cosim.systemfile import execute
     path = Path(path)
     with opened(path) as ssd:
         desc = read(ssd, label=str(path))
         system, settings = build(desc, overrides, source=str(path), name=path.stem if path.suffix else path.name)
         return execute(system, settings, source=path, files=desc.files, record=record, output=output,
-                       progress=progress)
+                       progress=progress, live=live, pace=pace, max_duration_s=max_duration_s)
 
 
 def is_ssp(path) -> bool:

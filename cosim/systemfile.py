@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim import ranges
 from cosim.errors import InputError, ScenarioError
 from cosim.simulation import RunOutcome
 
@@ -75,8 +76,11 @@ def is_system_file(data: dict) -> bool:
 
 
 def _seconds_ns(value, key: str) -> int:
+    from cosim.scenario import LONGEST_S
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ScenarioError(f"{key} must be a positive number of seconds, got {value!r}")
+    if value > LONGEST_S:
+        raise ScenarioError(f"{key} = {value:g} s is beyond the {LONGEST_S:g} s that integer nanoseconds hold")
     ns = round(value * 1e9)
     if abs(ns - value * 1e9) > 1e-3:
         raise ScenarioError(f"{key} = {value!r} s is not a whole number of nanoseconds")
@@ -269,27 +273,49 @@ def load(path, overrides=()):
     return system, settings, text
 
 
-def run(path, *, overrides=(), record: bool = True, output=None, progress=None) -> SystemSummary:
-    """Run a system file; the summary says how it ended and holds every final output."""
+def run(path, *, overrides=(), record: bool = True, output=None, progress=None, live=None,
+        pace: float | None = None, max_duration_s: float | None = ranges.DURATION.high) -> SystemSummary:
+    """Run a system file; the summary says how it ended and holds every final output.
+
+    ``live`` (a cosim.live.LiveSession) serves the log's channels live (a system file has no
+    reference to steer: clients only watch); ``pace``: simulated seconds per wall-clock second.
+    """
     system, settings, text = load(path, overrides)
     return execute(system, settings, source=path, files=[("system.toml", "application/toml", text.encode())],
-                   record=record, output=output, progress=progress)
+                   record=record, output=output, progress=progress, live=live, pace=pace,
+                   max_duration_s=max_duration_s)
 
 
 def execute(system, settings: dict, *, source, files=(), record: bool = True, output=None,
-            progress=None) -> SystemSummary:
+            progress=None, live=None, pace: float | None = None,
+            max_duration_s: float | None = ranges.DURATION.high) -> SystemSummary:
     """Run a built system with its monitor and recorder: the one path of system files and SSPs.
 
     ``settings`` as :func:`load` makes them (duration_ns, engine, limits, output, name, and
     optionally duration_key: how the file names its duration, for the message when it is off the
     master step's grid); ``files`` are (name, media type, bytes) attached to the log before each
-    FMU's modelDescription.xml. Terminates every participant when the run cannot start.
+    FMU's modelDescription.xml. Terminates every participant when the run cannot start. ``live``,
+    ``pace``: as for :func:`run`.
     """
     from cosim.master import Execution
     from cosim.master.monitor import Bound, DivergenceMonitor
+    try:
+        if live is not None and not record:
+            raise InputError("a live run serves what its log records: record the run (drop --no-record)")
+        if pace is not None:
+            from cosim.live.pacing import check_factor
+            pace = check_factor(pace)
+    except InputError:
+        for p in system.participants:
+            p.terminate()
+        raise
     bounds = [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in settings["limits"].items()]
     try:
         duration_ns, step_ns = settings["duration_ns"], system.master_step_ns
+        if max_duration_s is not None and duration_ns > max_duration_s * 1e9:
+            key = settings.get("duration_key", "duration")
+            raise ScenarioError(f"{key} = {duration_ns * 1e-9:g} s is more than {max_duration_s:g} s: a longer run "
+                                "needs cosim run --long (scripts: max_duration_s=None)")
         if duration_ns % step_ns:
             # the master would stop at the last whole step before it: a silent cut
             key, n = settings.get("duration_key", "duration"), duration_ns // step_ns
@@ -314,12 +340,17 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
         scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
         metadata = {"system": {"file": str(source), "duration_ns": settings["duration_ns"],
                                "engine": settings["engine"]}}
+        from cosim.live.pacing import batch_s
         try:
-            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene))
+            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene, tee=live,
+                                      batch_s=batch_s(pace, 0.05)))
         except InputError:
             for p in system.participants:
                 p.terminate()
             raise
+    if pace is not None:
+        from cosim.live.pacing import Pacer
+        observers.append(Pacer(pace))
     execution = Execution(system, observers, progress=progress, engine=settings["engine"])
     result = execution.run(settings["duration_ns"])
     finals = {p.name: dict(zip([port.name for port in p.outputs], final_values(system, p)))

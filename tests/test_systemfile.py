@@ -95,6 +95,10 @@ _FMU = "fmu = '{fmu}'\nstep = 0.001\n"
      "participants.a.constant: values must be finite numbers; not x"),
     ("duration = 1.0\n[participants.a]\ntable = {time = [0.0, 0.5], x = [1.0, inf]}\nstep = 0.001\n",
      ScenarioError, "participants.a.table: column x holds a value that is not a finite number"),
+    ("duration = 1e300\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
+     "duration = 1e+300 s is beyond the 1e+09 s that integer nanoseconds hold"),
+    ("duration = 700.0\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
+     "duration = 700 s is more than 600 s: a longer run needs cosim run --long"),
     ("duration = 0.0105\n[participants.a]\nconstant = {x = 1.0}\nstep = 0.001\n", ScenarioError,
      "duration = 0.0105 s is not a whole number of master steps of 0.001 s; use 0.01 or 0.011"),
 ])
