@@ -334,6 +334,37 @@ def default_rig(resolution_px=None, fov_rad: float | None = None) -> tuple[Camer
                              intr, name=f"cam{k + 1}") for k, a in enumerate(DEFAULT_RIG_AZIMUTHS_DEG))
 
 
+def rotation_exp(w) -> np.ndarray:
+    """exp([w]x) (Rodrigues): the rotation by |w| rad about w."""
+    w = np.asarray(w, dtype=float)
+    a = float(np.linalg.norm(w))
+    if a == 0.0:
+        return np.eye(3)
+    K = skew(w / a)
+    return np.eye(3) + math.sin(a) * K + (1 - math.cos(a)) * (K @ K)
+
+
+def miscalibrated(camera: Camera, position_error_m=(0.0, 0.0, 0.0), rotation_error_rad=(0.0, 0.0, 0.0),
+                  focal_length_error_m: float = 0.0, principal_point_error_px=(0.0, 0.0)) -> Camera:
+    """The camera a measurement believes in when its calibration is off by these errors.
+
+    Position: ``position_m + position_error_m`` (base frame). Orientation:
+    ``R_base_cam exp([w]x)``, w = ``rotation_error_rad`` in the camera's frame.
+    Focal length: ``focal_length_m + focal_length_error_m`` over the same pixel
+    pitch. Principal point: ``principal_point_px + principal_point_error_px``.
+    """
+    k = camera.intrinsics
+    f = k.focal_length_m + float(focal_length_error_m)
+    if not (math.isfinite(f) and f > 0):
+        raise InputError(f"camera {camera.name}: the focal length with its calibration error, {f!r} m, must be "
+                         "positive")
+    pp = np.asarray(k.principal_point_px, dtype=float) + np.asarray(principal_point_error_px, dtype=float)
+    intr = k.replace(focal_length_m=f, principal_point_px=(float(pp[0]), float(pp[1])))
+    R = camera.R_base_cam @ rotation_exp(rotation_error_rad)
+    return Camera(position_m=camera.position_m + np.asarray(position_error_m, dtype=float), R_base_cam=R,
+                  intrinsics=intr, name=camera.name)
+
+
 def as_rig(cameras) -> tuple[Camera, ...]:
     """A camera or a sequence of cameras as a tuple; InputError when empty or not cameras."""
     if isinstance(cameras, Camera):
@@ -922,7 +953,8 @@ def edge_points(camera: Camera, geo: RodGeometry, edge: EdgeModel, occ: Occluder
 
 
 def observe_rod(camera: Camera, B, C, radius_m: float, edge: EdgeModel = EdgeModel(), rng=None,
-                std_normal=None, occ: Occluders | None = None, rod_flat_index: int = -1) -> RodView:
+                std_normal=None, occ: Occluders | None = None, rod_flat_index: int = -1,
+                seen: Camera | None = None) -> RodView:
     """Measure one rod's direction from one camera: edges, noise, quantisation, fits, planes, direction.
 
     Parameters
@@ -940,16 +972,21 @@ def observe_rod(camera: Camera, B, C, radius_m: float, edge: EdgeModel = EdgeMod
     occ : Occluders, optional
         Capsules that may hide edge points (batch shape ()); ``rod_flat_index``
         names this rod among them.
+    seen : Camera, optional
+        The camera that forms the image, when it differs from ``camera``, the
+        one the measurement assumes (a calibration error): edge points come
+        from ``seen``, lines are back-projected through ``camera``.
 
     Returns
     -------
     RodView
     """
-    geo = rod_geometry(camera, B, C, radius_m, edge)
+    seen = camera if seen is None else seen
+    geo = rod_geometry(seen, B, C, radius_m, edge)
     status = int(geo.status)
     if status != VISIBLE:
         return RodView(status=status)
-    pts = edge_points(camera, geo, edge, occ, rod_flat_index)
+    pts = edge_points(seen, geo, edge, occ, rod_flat_index)
     if any(len(p) < edge.min_points for p in pts):
         return RodView(status=OCCLUDED)
     z = None
@@ -1264,7 +1301,7 @@ class LegMeasurement:
 
 
 def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), rng=None, legs=None,
-                 occ: Occluders | None = None, std_normal=None) -> LegMeasurement:
+                 occ: Occluders | None = None, std_normal=None, seen=None) -> LegMeasurement:
     """Measure the leg directions from images of the rods, through every camera of a rig.
 
     Each visible rod in each camera gives its direction (:func:`observe_rod`,
@@ -1289,12 +1326,18 @@ def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), 
         Parts that may hide edges (default none).
     std_normal : array_like (n_cam, 4, 2, 2, n_max, 2), optional
         Pre-drawn standard normals instead of ``rng`` (see :func:`observe_rod`).
+    seen : Camera or sequence of Camera, optional
+        The cameras that form the images, one per camera of ``cameras`` (the
+        ones the measurement assumes), when they differ: calibration errors.
 
     Returns
     -------
     LegMeasurement
     """
     rig = as_rig(cameras)
+    seen_rig = rig if seen is None else as_rig(seen)
+    if len(seen_rig) != len(rig):
+        raise InputError(f"seen must have one camera per camera of the rig ({len(rig)}), got {len(seen_rig)}")
     rods = np.asarray(rods, dtype=float)
     if rods.shape != (N_LEGS, N_RODS, 2, 3):
         raise InputError(f"rods must be (4 legs, 2 rods, 2 ends, 3) in m, got shape {rods.shape}")
@@ -1311,7 +1354,7 @@ def measure_legs(cameras, rods, radius_m: float, edge: EdgeModel = EdgeModel(), 
             for j in range(N_RODS):
                 z = None if std_normal is None else np.asarray(std_normal)[k, i, j]
                 view = observe_rod(cam, rods[i, j, 0], rods[i, j, 1], radius_m, edge, rng=rng, std_normal=z,
-                                   occ=occ, rod_flat_index=2 * i + j)
+                                   occ=occ, rod_flat_index=2 * i + j, seen=seen_rig[k])
                 views[k][i][j] = view
                 if view.visible:
                     at = 2 * (k * N_RODS + j)

@@ -8,6 +8,7 @@ Each FMU is a C model on the shared FMI layer (fmucore/) plus a variable table
 ``leg_directions``   the leg-direction measurement (sensors/leg_directions/, cosim.models.directions)
 ``quattro_reference`` a run's desired trajectory played from a table (references/quattro_reference/,
                      cosim.models.reference; what an SSP export ships in place of the table)
+``leg_camera``       the camera rig that measures them from the rods' images (sensors/camera/, cosim.models.camera)
 
 ``ensure_fmu(name, version)`` returns the built .fmu, building it when it is
 missing or stale; ``build_fmus`` builds unconditionally.
@@ -81,6 +82,9 @@ MODELS: dict[str, Model] = {
                             inputs=("cosim.kinematics.geometry", "cosim.models.quattro_mjcf")),
     "leg_directions": Model("leg_directions", "cosim.models.directions"),
     "quattro_reference": Model("quattro_reference", "cosim.models.reference", inputs=("cosim.kinematics.geometry",)),
+    "leg_camera": Model("leg_camera", "cosim.models.camera",
+                        inputs=("cosim.kinematics.camera", "cosim.kinematics.geometry", "cosim.models.plant",
+                                "cosim.models.quattro_mjcf")),
 }
 
 

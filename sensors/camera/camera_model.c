@@ -7,6 +7,8 @@
 #include <string.h>
 
 /* -- small vector helpers ------------------------------------------------------------------------------ */
+static double min2(double a, double b) { return a < b ? a : b; }
+static double max2(double a, double b) { return a > b ? a : b; }
 static double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 static double norm3(const double a[3]) { return sqrt(dot3(a, a)); }
 static void cross3(const double a[3], const double b[3], double out[3])
@@ -151,16 +153,21 @@ void cm_fit_line(const double *pts, int n, double l[3], double t_out[2], double 
     }
 }
 
-void cm_line_covariance(const double *pts, int n, double cov[9])
+void cm_line_covariance_moments(const double t[2], const double m[2], const double lam[2], int n, double cov[9])
 {
-    double l[3], t[2], m[2], lam[2];
-    cm_fit_line(pts, n, l, t, m, lam);
     double G = (lam[0] + lam[1]) / ((lam[1] - lam[0]) * (lam[1] - lam[0]));
     double v[3] = {t[0], t[1], -(t[0] * m[0] + t[1] * m[1])};
     for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 3; ++j)
             cov[3 * i + j] = G * v[i] * v[j];
     cov[8] += 1.0 / n;
+}
+
+void cm_line_covariance(const double *pts, int n, double cov[9])
+{
+    double l[3], t[2], m[2], lam[2];
+    cm_fit_line(pts, n, l, t, m, lam);
+    cm_line_covariance_moments(t, m, lam, n, cov);
 }
 
 /* -- one rod in one camera ------------------------------------------------------------------------------ */
@@ -294,40 +301,375 @@ int cm_occluded(const double c[3], const double X[3], const cm_capsule *occ, int
     return 0;
 }
 
-int cm_edge_points(const cm_camera *cam, const cm_rod_view *v, const cm_edge_model *edge, int j,
-                   const cm_capsule *occ, int n_occ, int rod_index, double *pts, int max_points)
+/* -- edge points and hiding ---------------------------------------------------------------------------- */
+void cm_capsule_images(const cm_camera *cam, const cm_capsule *occ, int n_occ, cm_capsule_image *out)
 {
+    for (int k = 0; k < n_occ; ++k) {
+        cm_capsule_image *im = out + k;
+        double Xa[3], Xb[3];
+        to_camera(cam, occ[k].a, Xa);
+        to_camera(cam, occ[k].b, Xb);
+        double r = occ[k].radius_m, zmin = Xa[2] < Xb[2] ? Xa[2] : Xb[2];
+        im->bounded = 0;
+        /* a point within r of the axis has depth >= zmin - r; keep a margin so the bound stays small */
+        if (!(zmin > 2.0 * r) || !(zmin > 1e-3))
+            continue;
+        double da = norm3(Xa), db = norm3(Xb), dmax = (da > db ? da : db) + r;
+        for (int i = 0; i < 2; ++i) {
+            im->qa[i] = cam->f_px * Xa[i] / Xa[2] + (i == 0 ? cam->cu_px : cam->cv_px);
+            im->qb[i] = cam->f_px * Xb[i] / Xb[2] + (i == 0 ? cam->cu_px : cam->cv_px);
+        }
+        /* |proj(W + e) - proj(W)| <= f |e| |W + e| / (z (z + e_z)) for a point W of the axis, |e| <= r */
+        im->radius_px = cam->f_px * r * dmax / (zmin * (zmin - r)) * (1.0 + 1e-9) + 1e-6;
+        im->bounded = isfinite(im->radius_px) && isfinite(im->qa[0]) && isfinite(im->qa[1]) && isfinite(im->qb[0])
+                      && isfinite(im->qb[1]);
+        double R = im->radius_px + 1e-6;
+        im->box[0] = min2(im->qa[0], im->qb[0]) - R;
+        im->box[1] = min2(im->qa[1], im->qb[1]) - R;
+        im->box[2] = max2(im->qa[0], im->qb[0]) + R;
+        im->box[3] = max2(im->qa[1], im->qb[1]) + R;
+    }
+}
+
+/* [lo, hi] (in place) intersected with {s : a s + b <= 0}; returns 0 when it becomes empty */
+static int clip_linear(double a, double b, double *lo, double *hi)
+{
+    if (a == 0.0)
+        return b <= 0.0;
+    double s = -b / a;
+    if (a > 0.0) { if (s < *hi) *hi = s; }
+    else { if (s > *lo) *lo = s; }
+    return *lo <= *hi;
+}
+
+/* the fractions s of p(s) = p0 + s d (within [lo, hi]) at most R from segment q0-q1, as one interval
+   (the distance to a convex set is convex along a line); returns 0 when there are none */
+static int near_segment(const double p0[2], const double d[2], const double q0[2], const double q1[2], double R,
+                        double *lo, double *hi)
+{
+    double best_lo = INFINITY, best_hi = -INFINITY;
+    /* the disc about each end */
+    for (int e = 0; e < 2; ++e) {
+        const double *q = e ? q1 : q0;
+        double w0 = p0[0] - q[0], w1 = p0[1] - q[1];
+        double A = d[0] * d[0] + d[1] * d[1], B = 2.0 * (d[0] * w0 + d[1] * w1), C = w0 * w0 + w1 * w1 - R * R;
+        if (A == 0.0) {
+            if (C <= 0.0) { best_lo = -INFINITY; best_hi = INFINITY; }
+            continue;
+        }
+        double disc = B * B - 4.0 * A * C;
+        if (disc < 0.0)
+            continue;
+        double sq = sqrt(disc), s0 = (-B - sq) / (2.0 * A), s1 = (-B + sq) / (2.0 * A);
+        if (s0 < best_lo) best_lo = s0;
+        if (s1 > best_hi) best_hi = s1;
+    }
+    /* the band along the segment: 0 <= w <= 1 and |perpendicular distance| <= R */
+    double e0 = q1[0] - q0[0], e1 = q1[1] - q0[1], L2 = e0 * e0 + e1 * e1;
+    if (L2 > 0.0) {
+        double L = sqrt(L2), blo = -INFINITY, bhi = INFINITY;
+        double w0 = p0[0] - q0[0], w1 = p0[1] - q0[1];
+        /* w(s) L2 = (w + s d) . e;  perp(s) L = cross(e, w + s d) */
+        double wa = d[0] * e0 + d[1] * e1, wb = w0 * e0 + w1 * e1;
+        double pa = e0 * d[1] - e1 * d[0], pb = e0 * w1 - e1 * w0;
+        if (clip_linear(-wa, -wb, &blo, &bhi) && clip_linear(wa, wb - L2, &blo, &bhi) &&
+            clip_linear(pa, pb - R * L, &blo, &bhi) && clip_linear(-pa, -pb - R * L, &blo, &bhi)) {
+            if (blo < best_lo) best_lo = blo;
+            if (bhi > best_hi) best_hi = bhi;
+        }
+    }
+    if (best_lo > *lo) *lo = best_lo;
+    if (best_hi < *hi) *hi = best_hi;
+    return *lo <= *hi;
+}
+
+/* the squared distance from segment c -> X(tau) (X(tau) = G0 + tau (G1 - G0)) to a capsule's axis, with
+   the dot products of cm_occluded written as polynomials in tau */
+typedef struct {
+    double A0, A1, A2, C0, C1, D0, D1, e, f, pp, r2;
+} sweep;
+
+static void sweep_setup(const double c[3], const double G0[3], const double G1[3], const cm_capsule *cap, sweep *w)
+{
+    double w0[3], g[3], p2[3], d2[3];
+    sub3(G0, c, w0);
+    sub3(G1, G0, g);
+    sub3(cap->a, c, p2);
+    sub3(cap->b, cap->a, d2);
+    w->A0 = dot3(w0, w0), w->A1 = dot3(w0, g), w->A2 = dot3(g, g);
+    w->C0 = dot3(w0, p2), w->C1 = dot3(g, p2);
+    w->D0 = dot3(w0, d2), w->D1 = dot3(g, d2);
+    w->e = dot3(d2, d2), w->f = dot3(d2, p2), w->pp = dot3(p2, p2);
+    w->r2 = cap->radius_m * cap->radius_m;
+}
+
+static double sweep_dist2(const sweep *w, double tau)
+{
+    double a = w->A0 + tau * (2.0 * w->A1 + tau * w->A2), cp = w->C0 + tau * w->C1, b = w->D0 + tau * w->D1;
+    double e = w->e, f = w->f, denom = a * e - b * b, s, t;
+    if (denom > 1e-12 * a * e) {
+        s = (cp * e - b * f) / denom;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    } else {
+        s = 0.0;
+    }
+    t = (b * s - f) / e;
+    if (t < 0) {
+        s = cp / a;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    } else if (t > 1) {
+        s = (b + cp) / a;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    }
+    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+    return s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + w->pp;
+}
+
+/* fraction along the 3D segment of edge point k: the image fraction s mapped by the Moebius map */
+static double tau_of(const cm_edge_line *e, int k, double za, double zb)
+{
+    double s = e->start + k * e->step;
+    return s * za / ((1.0 - s) * zb + s * za);
+}
+
+void cm_edge_point(const cm_rod_view *v, const cm_edge_line *e, int j, int k, double p[2])
+{
+    double s = e->start + k * e->step;
+    p[0] = v->pa[j][0] + s * (v->pb[j][0] - v->pa[j][0]);
+    p[1] = v->pa[j][1] + s * (v->pb[j][1] - v->pa[j][1]);
+}
+
+static double sum_k(int a, int b) { return 0.5 * ((double)a + b) * ((double)b - a + 1); }
+static double sum_k2(int a, int b)
+{
+    /* sum_{k=0}^{n} k^2 = n (n + 1) (2n + 1) / 6 */
+    double hi = (double)b * (b + 1) * (2.0 * b + 1) / 6.0, lo = a > 0 ? (double)(a - 1) * a * (2.0 * a - 1) / 6.0 : 0.0;
+    return hi - lo;
+}
+
+int cm_edge_line_points(const cm_camera *cam, const cm_rod_view *v, const cm_edge_model *edge, int j,
+                        const cm_capsule *occ, const cm_capsule_image *img, int n_occ, int rod_index,
+                        cm_edge_line *out)
+{
+    out->n_all = out->n_runs = out->n = out->first = out->last = 0;
+    out->start = out->step = out->sum_k = out->sum_k2 = 0.0;
     double length = v->length_px[j];
     if (!(length > 0))
         return 0;
     double full = hypot(v->pb[j][0] - v->pa[j][0], v->pb[j][1] - v->pa[j][1]);
     int n = (int)floor(length / edge->spacing_px + 1e-9) + 1;
-    if (n > max_points)
-        return CM_ERR_SPACE;
-    double start = v->s_lo[j] + 0.5 * (length - (n - 1) * edge->spacing_px) / full;
-    double Xc[3];
-    to_camera(cam, v->g0[j], Xc);
-    double za = Xc[2];
-    to_camera(cam, v->g1[j], Xc);
-    double zb = Xc[2];
-    int kept = 0;
-    for (int k = 0; k < n; ++k) {
-        double s = start + k * edge->spacing_px / full;
-        double p0 = v->pa[j][0] + s * (v->pb[j][0] - v->pa[j][0]);
-        double p1 = v->pa[j][1] + s * (v->pb[j][1] - v->pa[j][1]);
-        if (occ && n_occ > 0) {
-            /* image fraction s -> fraction tau along the 3D segment (a Moebius map) */
-            double tau = s * za / ((1.0 - s) * zb + s * za), X[3];
-            for (int i = 0; i < 3; ++i)
-                X[i] = v->g0[j][i] + tau * (v->g1[j][i] - v->g0[j][i]);
-            if (cm_occluded(cam->position_m, X, occ, n_occ, rod_index))
-                continue;
+    out->n_all = n;
+    out->start = v->s_lo[j] + 0.5 * (length - (n - 1) * edge->spacing_px) / full;
+    out->step = edge->spacing_px / full;
+    if (occ && n_occ > 0) {
+        double Xc[3];
+        to_camera(cam, v->g0[j], Xc);
+        double za = Xc[2];
+        to_camera(cam, v->g1[j], Xc);
+        double zb = Xc[2];
+        double d[2] = {v->pb[j][0] - v->pa[j][0], v->pb[j][1] - v->pa[j][1]}, g[3];
+        sub3(v->g1[j], v->g0[j], g);
+        /* 3D distance between consecutive edge points, at most: |G1 - G0| step max(d tau / d s) */
+        double spacing = norm3(g) * out->step * (za > zb ? za / zb : zb / za);
+        /* the bounding box (u_min, v_min, u_max, v_max) of the line's edge points */
+        double box[4];
+        for (int i = 0; i < 2; ++i) {
+            double e0 = v->pa[j][i] + out->start * d[i], e1 = v->pa[j][i] + (out->start + (n - 1) * out->step) * d[i];
+            box[i] = min2(e0, e1) - 1e-6;
+            box[2 + i] = max2(e0, e1) + 1e-6;
         }
-        pts[2 * kept] = p0;
-        pts[2 * kept + 1] = p1;
+        for (int m = 0; m < n_occ; ++m) {
+            if (occ[m].rod_index == rod_index && rod_index >= 0)
+                continue;
+            cm_capsule_image here;
+            const cm_capsule_image *im = img ? img + m : (cm_capsule_images(cam, occ + m, 1, &here), &here);
+            int k0 = 0, k1 = n - 1;
+            if (im->bounded) {
+                /* the boxes first: the line's visible part against the capsule's image, grown by its radius */
+                if (im->box[0] > box[2] || im->box[2] < box[0] || im->box[1] > box[3] || im->box[3] < box[1])
+                    continue;
+                double lo = -INFINITY, hi = INFINITY;
+                if (!near_segment(v->pa[j], d, im->qa, im->qb, im->radius_px + 1e-6, &lo, &hi))
+                    continue;
+                double a = (lo - out->start) / out->step, b = (hi - out->start) / out->step;
+                if (!(b >= -1.0) || !(a <= n))
+                    continue;
+                k0 = a > 0 ? (int)floor(a) - 1 : 0;
+                k1 = b < n - 1 ? (int)ceil(b) + 1 : n - 1;
+                if (k0 < 0) k0 = 0;
+                if (k1 > n - 1) k1 = n - 1;
+            }
+            /* the points k0..k1 against this capsule. What a convex body hides of a line seen from c is an
+               interval (the set of X for which segment c -> X meets it is convex), so the points between two
+               hidden ones are hidden. And the distance from segment c -> X to the axis is 1-Lipschitz in X,
+               with consecutive points at most `spacing` apart in 3D, so two tested points ka < kb at
+               distances da, db keep every point between them at least (da + db - (kb - ka) spacing) / 2
+               from the axis. A gap that either proves hidden or clear is decided whole; any other is split at
+               its middle point, which is tested. */
+            sweep w;
+            sweep_setup(cam->position_m, v->g0[j], v->g1[j], occ + m, &w);
+            double r = occ[m].radius_m, margin = 1e-9 * r + 1e-12;
+            int run = -1;
+            struct { int ka, kb; double da, db, d2b; } stack[64];
+            int top = 0;
+#define MARK_RANGE(first, last, hid) do { int f_ = (first), l_ = (last), h_ = (hid); \
+                if (f_ > l_) break; \
+                if (h_ && run < 0) run = f_; \
+                else if (!h_ && run >= 0) { \
+                    if (out->n_runs == CM_MAX_RUNS) return CM_ERR_SPACE; \
+                    out->runs[out->n_runs][0] = run; out->runs[out->n_runs][1] = f_ - 1; out->n_runs++; run = -1; \
+                } } while (0)
+            /* a tested point is hidden when its dist2 < r^2, as in cm_occluded */
+            double d2_0 = sweep_dist2(&w, tau_of(out, k0, za, zb));
+            MARK_RANGE(k0, k0, d2_0 < w.r2);
+            if (k1 > k0) {
+                double d2_1 = sweep_dist2(&w, tau_of(out, k1, za, zb));
+                stack[top].ka = k0, stack[top].kb = k1, stack[top].da = sqrt(max2(0.0, d2_0));
+                stack[top].db = sqrt(max2(0.0, d2_1)), stack[top].d2b = d2_1;
+                top++;
+            }
+            while (top > 0) {
+                --top;
+                int ka = stack[top].ka, kb = stack[top].kb;
+                double da = stack[top].da, db = stack[top].db, span = (kb - ka) * spacing;
+                int hb = stack[top].d2b < w.r2;
+                if (kb - ka > 1) {
+                    if (0.5 * (da + db - span) > r + margin) {
+                        MARK_RANGE(ka + 1, kb - 1, 0);
+                    } else if (da < r - margin && db < r - margin) {
+                        /* both ends hidden: so is every point between (what one capsule hides of a line is an
+                           interval: the shadow of a convex body from c is convex) */
+                        MARK_RANGE(ka + 1, kb - 1, 1);
+                    } else {
+                        /* split: the right half goes on the stack first, so the left one is done first */
+                        int mid = ka + (kb - ka) / 2;
+                        double d2m = sweep_dist2(&w, tau_of(out, mid, za, zb)), dm = sqrt(max2(0.0, d2m));
+                        if (top + 2 > 64)
+                            return CM_ERR_SPACE;
+                        stack[top].ka = mid, stack[top].kb = kb, stack[top].da = dm, stack[top].db = db;
+                        /* (the slot popped: its d2b stays kb's) */
+                        top++;
+                        stack[top].ka = ka, stack[top].kb = mid, stack[top].da = da, stack[top].db = dm;
+                        stack[top].d2b = d2m;
+                        top++;
+                        continue;
+                    }
+                }
+                MARK_RANGE(kb, kb, hb);
+            }
+            MARK_RANGE(k1 + 1, k1 + 1, 0);
+#undef MARK_RANGE
+        }
+        /* sort by first index (few runs: insertion), then merge overlapping and adjacent ones */
+        for (int a = 1; a < out->n_runs; ++a)
+            for (int b = a; b > 0 && out->runs[b][0] < out->runs[b - 1][0]; --b) {
+                int r0 = out->runs[b][0], r1 = out->runs[b][1];
+                out->runs[b][0] = out->runs[b - 1][0];
+                out->runs[b][1] = out->runs[b - 1][1];
+                out->runs[b - 1][0] = r0;
+                out->runs[b - 1][1] = r1;
+            }
+        int w = 0;
+        for (int a = 0; a < out->n_runs; ++a) {
+            if (w > 0 && out->runs[a][0] <= out->runs[w - 1][1] + 1) {
+                if (out->runs[a][1] > out->runs[w - 1][1])
+                    out->runs[w - 1][1] = out->runs[a][1];
+            } else {
+                out->runs[w][0] = out->runs[a][0];
+                out->runs[w][1] = out->runs[a][1];
+                ++w;
+            }
+        }
+        out->n_runs = w;
+    }
+    out->n = n;
+    out->sum_k = sum_k(0, n - 1);
+    out->sum_k2 = sum_k2(0, n - 1);
+    out->first = 0;
+    out->last = n - 1;
+    for (int a = 0; a < out->n_runs; ++a) {
+        int r0 = out->runs[a][0], r1 = out->runs[a][1];
+        out->n -= r1 - r0 + 1;
+        out->sum_k -= sum_k(r0, r1);
+        out->sum_k2 -= sum_k2(r0, r1);
+        if (r0 == out->first)
+            out->first = r1 + 1;
+    }
+    for (int a = out->n_runs - 1; a >= 0; --a)
+        if (out->runs[a][1] == out->last)
+            out->last = out->runs[a][0] - 1;
+    return out->n;
+}
+
+int cm_kept_points(const cm_rod_view *v, const cm_edge_line *e, int j, double *pts, int max_points)
+{
+    if (e->n > max_points)
+        return CM_ERR_SPACE;
+    int kept = 0, r = 0;
+    for (int k = 0; k < e->n_all; ++k) {
+        if (r < e->n_runs && k >= e->runs[r][0]) {
+            k = e->runs[r][1];
+            ++r;
+            continue;
+        }
+        cm_edge_point(v, e, j, k, pts + 2 * kept);
         ++kept;
     }
     return kept;
+}
+
+int cm_edge_points(const cm_camera *cam, const cm_rod_view *v, const cm_edge_model *edge, int j,
+                   const cm_capsule *occ, int n_occ, int rod_index, double *pts, int max_points)
+{
+    cm_edge_line e;
+    if (!(v->length_px[j] > 0))
+        return 0;
+    if ((int)floor(v->length_px[j] / edge->spacing_px + 1e-9) + 1 > max_points)
+        return CM_ERR_SPACE;
+    int n = cm_edge_line_points(cam, v, edge, j, occ, NULL, n_occ, rod_index, &e);
+    if (n < 0)
+        return n;
+    return cm_kept_points(v, &e, j, pts, max_points);
+}
+
+/* -- the fit from moments -------------------------------------------------------------------------------- */
+void cm_fit_moments(const cm_rod_view *v, const cm_edge_line *e, int j, double sigma, const double z[5],
+                    double chi2_a, double chi2_b, double l[3], double t_out[2], double m_out[2], double lam_out[2])
+{
+    double d[2] = {v->pb[j][0] - v->pa[j][0], v->pb[j][1] - v->pa[j][1]};
+    double full = hypot(d[0], d[1]);
+    double t[2] = {d[0] / full, d[1] / full}, a[2] = {-t[1], t[0]};
+    double n = e->n, kbar = e->sum_k / n;
+    double var_k = e->sum_k2 - n * kbar * kbar;         /* sum of (k - kbar)^2 */
+    if (var_k < 0.0)
+        var_k = 0.0;
+    double S2 = full * full * e->step * e->step * var_k, sq = sqrt(S2);
+    double s_bar = e->start + e->step * kbar;
+    double m[2], rn = sigma / sqrt(n);
+    for (int i = 0; i < 2; ++i)
+        m[i] = v->pa[j][i] + s_bar * d[i] + rn * (z[0] * t[i] + z[1] * a[i]);
+    /* Bartlett: W_aa = c1^2, W_ab = c1 n21, W_bb = n21^2 + c2^2 */
+    double c1 = sqrt(chi2_a > 0.0 ? chi2_a : 0.0), s2 = sigma * sigma;
+    double Stt = (sq + sigma * z[2]) * (sq + sigma * z[2]) + s2 * chi2_a;
+    double Sta = sigma * sq * z[3] + s2 * (z[2] * z[3] + c1 * z[4]);
+    double Saa = s2 * (z[3] * z[3] + z[4] * z[4] + chi2_b);
+    double psi = 0.5 * atan2(2.0 * Sta, Stt - Saa), c = cos(psi), s = sin(psi);
+    double tf[2] = {c * t[0] + s * a[0], c * t[1] + s * a[1]};
+    if (tf[0] * t[0] + tf[1] * t[1] < 0) {
+        tf[0] = -tf[0];
+        tf[1] = -tf[1];
+    }
+    double af[2] = {-tf[1], tf[0]};
+    l[0] = af[0];
+    l[1] = af[1];
+    l[2] = -(af[0] * m[0] + af[1] * m[1]);
+    if (t_out) { t_out[0] = tf[0]; t_out[1] = tf[1]; }
+    if (m_out) { m_out[0] = m[0]; m_out[1] = m[1]; }
+    if (lam_out) {
+        double mean = 0.5 * (Stt + Saa), half = hypot(0.5 * (Stt - Saa), Sta);
+        lam_out[0] = mean - half;
+        lam_out[1] = mean + half;
+    }
 }
 
 /* dn/dl = (I - n n^T) / |g| R K^T (row-major 3 x 3) */
@@ -353,39 +695,15 @@ static void line_to_plane_jacobian(const cm_camera *cam, const double l[3], doub
             J[3 * i + j] = P[3 * i + 0] * RK[0 + j] + P[3 * i + 1] * RK[3 + j] + P[3 * i + 2] * RK[6 + j];
 }
 
-int cm_observe_rod(const cm_camera *cam, const double B[3], const double C[3], double radius_m,
-                   const cm_edge_model *edge, const cm_capsule *occ, int n_occ, int rod_index,
-                   const double *std_normal, int n_max, double *work, cm_rod_result *out)
+void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], double line_cov[2][9],
+                       const double p_first[2], const double p_last[2], cm_rod_result *out)
 {
-    cm_rod_view v;
-    if (!cam || !edge || !out || !work || n_max < 2 || (edge->sigma_px > 0 && !std_normal))
-        return CM_ERR_ARGS;
-    memset(out, 0, sizeof(*out));
-    int status = cm_rod_geometry(cam, B, C, radius_m, edge, &v);
-    if (status != CM_VISIBLE)
-        return out->status = status;
     for (int j = 0; j < 2; ++j) {
-        int n = cm_edge_points(cam, &v, edge, j, occ, n_occ, rod_index, work + j * n_max * 2, n_max);
-        if (n < 0)
-            return n;
-        out->n_points[j] = n;
-    }
-    if (out->n_points[0] < edge->min_points || out->n_points[1] < edge->min_points)
-        return out->status = CM_OCCLUDED;
-    for (int j = 0; j < 2; ++j) {
-        double *p = work + j * n_max * 2;
-        const double *z = std_normal ? std_normal + j * n_max * 2 : 0;
-        for (int k = 0; k < 2 * out->n_points[j]; ++k) {
-            if (edge->sigma_px > 0)
-                p[k] = p[k] + edge->sigma_px * z[k];
-            if (edge->quantisation_px > 0)   /* nearbyint rounds half to even, as numpy.round */
-                p[k] = edge->quantisation_px * nearbyint(p[k] / edge->quantisation_px);
-        }
-        cm_fit_line(p, out->n_points[j], out->lines[j], 0, 0, 0);
-        cm_line_to_plane(cam, out->lines[j], out->planes[j]);
-        double Cl[9], Jn[9], T[9];
-        cm_line_covariance(p, out->n_points[j], Cl);
-        line_to_plane_jacobian(cam, out->lines[j], Jn);
+        const double *Cl = line_cov[j];
+        double Jn[9], T[9];
+        memcpy(out->lines[j], lines[j], sizeof(out->lines[j]));
+        cm_line_to_plane(cam, lines[j], out->planes[j]);
+        line_to_plane_jacobian(cam, lines[j], Jn);
         for (int a = 0; a < 3; ++a)          /* Jn Cl Jn^T */
             for (int b = 0; b < 3; ++b)
                 T[3 * a + b] = Jn[3 * a + 0] * Cl[0 + b] + Jn[3 * a + 1] * Cl[3 + b] + Jn[3 * a + 2] * Cl[6 + b];
@@ -395,16 +713,96 @@ int cm_observe_rod(const cm_camera *cam, const double B[3], const double C[3], d
                                                + T[3 * a + 2] * Jn[3 * b + 2];
     }
     double r0[3], r1[3];
-    const double *p0 = work;
-    cm_ray(cam, p0, r0);
-    cm_ray(cam, p0 + 2 * (out->n_points[0] - 1), r1);
+    cm_ray(cam, p_first, r0);
+    cm_ray(cam, p_last, r1);
     cm_direction_from_planes(out->planes[0], out->planes[1], r0, r1, out->u);
+}
+
+int cm_observe_rod_calibrated(const cm_camera *seen, const cm_camera *assumed, const double B[3], const double C[3],
+                              double radius_m, const cm_edge_model *edge, const cm_capsule *occ, int n_occ,
+                              int rod_index, const double *std_normal, int n_max, double *work, cm_rod_result *out)
+{
+    cm_rod_view v;
+    if (!seen || !assumed || !edge || !out || !work || n_max < 2 || (edge->sigma_px > 0 && !std_normal))
+        return CM_ERR_ARGS;
+    memset(out, 0, sizeof(*out));
+    int status = cm_rod_geometry(seen, B, C, radius_m, edge, &v);
+    if (status != CM_VISIBLE)
+        return out->status = status;
+    for (int j = 0; j < 2; ++j) {
+        int n = cm_edge_points(seen, &v, edge, j, occ, n_occ, rod_index, work + j * n_max * 2, n_max);
+        if (n < 0)
+            return n;
+        out->n_points[j] = n;
+    }
+    if (out->n_points[0] < edge->min_points || out->n_points[1] < edge->min_points)
+        return out->status = CM_OCCLUDED;
+    double lines[2][3], cov[2][9];
+    for (int j = 0; j < 2; ++j) {
+        double *p = work + j * n_max * 2;
+        const double *z = std_normal ? std_normal + j * n_max * 2 : 0;
+        for (int k = 0; k < 2 * out->n_points[j]; ++k) {
+            if (edge->sigma_px > 0)
+                p[k] = p[k] + edge->sigma_px * z[k];
+            if (edge->quantisation_px > 0)   /* nearbyint rounds half to even, as numpy.round */
+                p[k] = edge->quantisation_px * nearbyint(p[k] / edge->quantisation_px);
+        }
+        double t[2], m[2], lam[2];
+        cm_fit_line(p, out->n_points[j], lines[j], t, m, lam);
+        cm_line_covariance_moments(t, m, lam, out->n_points[j], cov[j]);
+    }
+    cm_rod_from_lines(assumed, lines, cov, work, work + 2 * (out->n_points[0] - 1), out);
     return out->status = CM_VISIBLE;
+}
+
+int cm_observe_rod(const cm_camera *cam, const double B[3], const double C[3], double radius_m,
+                   const cm_edge_model *edge, const cm_capsule *occ, int n_occ, int rod_index,
+                   const double *std_normal, int n_max, double *work, cm_rod_result *out)
+{
+    return cm_observe_rod_calibrated(cam, cam, B, C, radius_m, edge, occ, n_occ, rod_index, std_normal, n_max, work,
+                                     out);
 }
 
 /* -- fusion -------------------------------------------------------------------------------------------- */
 /* the unit eigenvector of the smallest eigenvalue of a symmetric 3 x 3 matrix (cyclic Jacobi) */
-static void smallest_eigenvector(const double A_in[9], double u[3])
+static void jacobi_smallest_eigenvector(const double A_in[9], double u[3]);
+
+/* The same from a guess near it: power iteration with the adjugate, whose eigenvalues are the products of
+   A's other two (its largest belongs to A's smallest: the iteration contracts the error by lambda_1 /
+   lambda_2 per step). It stops when the residual says the error is below 1e-15 rad; an ill-separated
+   spectrum (or a guess orthogonal to the answer) goes to the Jacobi solver. */
+static void smallest_eigenvector_near(const double A[9], const double guess[3], double u[3])
+{
+    double C[9] = {A[4] * A[8] - A[5] * A[7], A[2] * A[7] - A[1] * A[8], A[1] * A[5] - A[2] * A[4],
+                   A[5] * A[6] - A[3] * A[8], A[0] * A[8] - A[2] * A[6], A[2] * A[3] - A[0] * A[5],
+                   A[3] * A[7] - A[4] * A[6], A[1] * A[6] - A[0] * A[7], A[0] * A[4] - A[1] * A[3]};
+    double x[3] = {guess[0], guess[1], guess[2]};
+    double tr = A[0] + A[4] + A[8], minors = C[0] + C[4] + C[8];
+    for (int it = 0; it < 8; ++it) {
+        double y[3];
+        for (int i = 0; i < 3; ++i)
+            y[i] = C[3 * i] * x[0] + C[3 * i + 1] * x[1] + C[3 * i + 2] * x[2];
+        double ny = norm3(y);
+        if (!(ny > 0) || !isfinite(ny))
+            break;
+        for (int i = 0; i < 3; ++i)
+            x[i] = y[i] / ny;
+        /* lambda_1 = x^T A x; lambda_2 from the other two's sum and product; the error is |residual| / lambda_2 */
+        double Ax[3];
+        for (int i = 0; i < 3; ++i)
+            Ax[i] = A[3 * i] * x[0] + A[3 * i + 1] * x[1] + A[3 * i + 2] * x[2];
+        double l1 = dot3(x, Ax), sum = tr - l1, prod = minors - l1 * sum;
+        double disc = sum * sum - 4.0 * prod, l2 = 0.5 * (sum - sqrt(disc > 0 ? disc : 0.0));
+        double r[3] = {Ax[0] - l1 * x[0], Ax[1] - l1 * x[1], Ax[2] - l1 * x[2]};
+        if (l2 > 4.0 * (l1 > 0 ? l1 : 0.0) && norm3(r) <= 1e-15 * l2) {
+            memcpy(u, x, sizeof x);
+            return;
+        }
+    }
+    jacobi_smallest_eigenvector(A, u);
+}
+
+static void jacobi_smallest_eigenvector(const double A_in[9], double u[3])
 {
     double A[9], V[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     memcpy(A, A_in, sizeof(A));
@@ -456,7 +854,10 @@ int cm_fuse_planes(const double *planes, const double *plane_cov, int m, const d
         for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b)
                 A[3 * a + b] += planes[3 * j + a] * planes[3 * j + b];
-    smallest_eigenvector(A, u);
+    if (norm3(sign_ref) > 0)
+        smallest_eigenvector_near(A, sign_ref, u);
+    else
+        jacobi_smallest_eigenvector(A, u);
     for (int it = 0; it < iterations; ++it) {
         memset(A, 0, sizeof(A));
         for (int j = 0; j < m; ++j) {
@@ -470,7 +871,8 @@ int cm_fuse_planes(const double *planes, const double *plane_cov, int m, const d
                 for (int b = 0; b < 3; ++b)
                     A[3 * a + b] += w * planes[3 * j + a] * planes[3 * j + b];
         }
-        smallest_eigenvector(A, u);
+        double guess[3] = {u[0], u[1], u[2]};
+        smallest_eigenvector_near(A, guess, u);
     }
     if (dot3(u, sign_ref) < 0) {
         u[0] = -u[0]; u[1] = -u[1]; u[2] = -u[2];

@@ -96,6 +96,70 @@ int cm_occluded(const double c[3], const double X[3], const cm_capsule *occ, int
    returns their number, or CM_ERR_SPACE if max_points is too small */
 int cm_edge_points(const cm_camera *cam, const cm_rod_view *view, const cm_edge_model *edge, int line,
                    const cm_capsule *occ, int n_occ, int rod_index, double *pts, int max_points);
+/* -- hiding, without testing every edge point against every capsule ------------------------------------
+ * An edge point X can only be hidden by a capsule if the capsule's image contains X's image (the part of
+ * the segment c -> X inside the capsule is in front of the camera and projects where X does). For a
+ * capsule wholly in front of the camera its image lies within radius_px of the image of its axis
+ * (cm_capsule_images: radius_px = f r |W|max / (z_min (z_min - r)), a bound of how far a point within r
+ * of the axis projects from the axis' image), so only the edge points within that distance of that
+ * segment are tested, with cm_occluded on that capsule alone; the others cannot be hidden by it. The
+ * hidden points of a line are kept as runs of point indices: the result is the same set of edge points
+ * as testing every point against every capsule (tests/camera/test_camera_model_c.py). */
+typedef struct {
+    double qa[2], qb[2];    /* image of the axis ends (px) */
+    double radius_px;       /* the capsule's image lies within this of segment qa-qb */
+    double box[4];          /* its bounding box: u_min, v_min, u_max, v_max (px) */
+    int bounded;            /* 0: partly behind or too near the camera, every point is tested */
+} cm_capsule_image;
+
+#define CM_MAX_RUNS 64
+typedef struct {            /* the edge points of one contour line: an arithmetic progression, minus hidden runs */
+    int n_all;              /* points on the visible part, before hiding (0: none) */
+    double start, step;     /* point k is at fraction start + k step of pa -> pb */
+    int n_runs;
+    int runs[CM_MAX_RUNS][2];   /* hidden indices [first, last], sorted, disjoint, not adjacent */
+    int n;                  /* points kept */
+    int first, last;        /* first and last kept index (n > 0) */
+    double sum_k, sum_k2;   /* over the kept indices */
+} cm_edge_line;
+
+void cm_capsule_images(const cm_camera *cam, const cm_capsule *occ, int n_occ, cm_capsule_image *out);
+/* line j's edge points, hiding by the capsules (img from cm_capsule_images for this camera, or NULL to
+   compute them here); returns the number kept, or CM_ERR_SPACE with more than CM_MAX_RUNS hidden runs */
+int cm_edge_line_points(const cm_camera *cam, const cm_rod_view *view, const cm_edge_model *edge, int line,
+                        const cm_capsule *occ, const cm_capsule_image *img, int n_occ, int rod_index,
+                        cm_edge_line *out);
+/* position (px) of point k of line j (kept or not) */
+void cm_edge_point(const cm_rod_view *view, const cm_edge_line *e, int line, int k, double p[2]);
+/* the kept points of a line, in order, into pts (n x 2); returns their number, CM_ERR_SPACE if > max_points */
+int cm_kept_points(const cm_rod_view *view, const cm_edge_line *e, int line, double *pts, int max_points);
+
+/* -- the line fit from the moments of the points (no points drawn) -------------------------------------
+ * For n points on a line with independent N(0, sigma^2) noise on each coordinate, the total-least-squares
+ * fit depends on the noisy points through their centroid and scatter matrix only. In the line's frame
+ * (tangent t, normal a) with noise-free positions xi_k about their centroid (sum xi_k = 0,
+ * S2 = sum xi_k^2), write each coordinate's noise in an orthonormal basis of R^n whose first two vectors
+ * are (1, ..., 1)/sqrt(n) and xi/sqrt(S2): with independent standard normals alpha_0, beta_0 (the
+ * centroid), alpha_1, beta_1 (along xi) and W = sum over the other n - 2 basis vectors of (alpha, beta)
+ * (alpha, beta)^T, a 2 x 2 Wishart matrix with n - 2 degrees of freedom,
+ *     m   = m0 + sigma (alpha_0 t + beta_0 a) / sqrt(n)
+ *     Stt = (sqrt(S2) + sigma alpha_1)^2 + sigma^2 W_aa
+ *     Sta = sigma sqrt(S2) beta_1 + sigma^2 (alpha_1 beta_1 + W_ab)
+ *     Saa = sigma^2 (beta_1^2 + W_bb),
+ * and by Bartlett's decomposition W_aa = c1^2, W_ab = c1 n21, W_bb = n21^2 + c2^2 with c1^2 ~ chi2(n - 2),
+ * c2^2 ~ chi2(n - 3), n21 ~ N(0, 1). So the fit of n noisy points is drawn exactly from five standard
+ * normals z = (alpha_0, beta_0, alpha_1, beta_1, n21) and the two chi-squares. The tangent is oriented
+ * along the noise-free one (from the rod's B end). */
+void cm_fit_moments(const cm_rod_view *view, const cm_edge_line *e, int line, double sigma_px, const double z[5],
+                    double chi2_a, double chi2_b, double l[3], double t[2], double m[2], double lam[2]);
+/* covariance of a fitted line per unit point noise from its tangent, centroid, scatter eigenvalues and n */
+void cm_line_covariance_moments(const double t[2], const double m[2], const double lam[2], int n, double cov[9]);
+/* a rod from its two fitted image lines, measured with camera `cam` (the one the measurement assumes):
+   planes, their covariances (line_cov: each line's per unit noise), and the direction with its sign from
+   the rays through p_first and p_last (image points of line 0 near the B end and farther along) */
+void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], double line_cov[2][9],
+                       const double p_first[2], const double p_last[2], cm_rod_result *out);
+
 /* the whole measurement of one rod: edge points, noise (sigma_px * std_normal, line j using
    std_normal[j * n_max * 2 ...], the first n_j points), quantisation, fits, planes, direction and the
    planes' covariances. work holds 2 * n_max * 2 doubles. Returns the status (CM_VISIBLE: out is set),
@@ -103,6 +167,10 @@ int cm_edge_points(const cm_camera *cam, const cm_rod_view *view, const cm_edge_
 int cm_observe_rod(const cm_camera *cam, const double B[3], const double C[3], double radius_m,
                    const cm_edge_model *edge, const cm_capsule *occ, int n_occ, int rod_index,
                    const double *std_normal, int n_max, double *work, cm_rod_result *out);
+/* the same with an image formed by camera `seen` and measured with camera `assumed` (a calibration error) */
+int cm_observe_rod_calibrated(const cm_camera *seen, const cm_camera *assumed, const double B[3], const double C[3],
+                              double radius_m, const cm_edge_model *edge, const cm_capsule *occ, int n_occ,
+                              int rod_index, const double *std_normal, int n_max, double *work, cm_rod_result *out);
 /* the direction common to m planes (m x 3 normals, m x 9 covariances), weighted least squares on the
    sphere (docs/camera.md (5)); oriented to u . sign_ref > 0; cov (3 x 3) per the covariances' scale.
    Returns 0, or -1 with fewer than two planes or a degenerate system. */
