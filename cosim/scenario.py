@@ -41,6 +41,9 @@ limits.<signal>        [low, high] a signal must stay in, else the run      low 
                          "limits.plant.residual" = [0, 1e-3]
 fault.target/input/    inject a bad value into an input from a time:        time >= 0 s (past the   —
   time/value/mode        e.g. target = "controller", input = "u[1,1]"       end: never); any value
+camera.<key>           a camera rig measures the directions instead of      cosim.camera.config     no camera
+                         [noise] (pixel_noise_px, seed, image_rate_hz,
+                         frame_rate_hz, latency_s, the rig, ...)
 =====================  ===================================================  ======================  ===========
 
 Unknown keys, missing required keys, values of the wrong type or out of their
@@ -108,6 +111,7 @@ class Scenario:
     algorithm: str = "gauss-seidel"
     plant: dict = field(default_factory=dict)
     fault: dict = field(default_factory=dict)
+    camera: dict | None = None  # the [camera] table as given (cosim.camera.config); None: no camera
     limits: dict = field(default_factory=lambda: dict(DEFAULT_LIMITS))   # signal -> (low, high, what)
     source: str = ""            # the TOML text the scenario came from (for the log)
 
@@ -148,6 +152,8 @@ class Scenario:
             out[f"plant.{k}"] = v
         for k, v in self.fault.items():
             out[f"fault.{k}"] = v
+        if self.camera is not None:
+            out.update({f"camera.{k}": v for k, v in self.camera.items()} or {"camera": {}})
         for k, (low, high, _) in self.limits.items():
             if DEFAULT_LIMITS.get(k, (None, None))[:2] != (low, high):
                 out[f"limits.{k}"] = [low, high]
@@ -181,7 +187,8 @@ _KEYS = {
     "scene_rate": "scene_rate", "output": "output", "engine": "engine", "algorithm": "algorithm",
 }
 _FAULT_KEYS = ("target", "input", "time", "value", "mode")
-SCENARIO_KEYS = tuple(_KEYS) + tuple(f"fault.{k}" for k in _FAULT_KEYS) + ("plant.<parameter>", "limits.<signal>")
+SCENARIO_KEYS = tuple(_KEYS) + tuple(f"fault.{k}" for k in _FAULT_KEYS) + ("plant.<parameter>", "limits.<signal>",
+                                                                          "camera.<key>")
 
 
 def _ns(seconds: float) -> int:
@@ -295,7 +302,15 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
     fault = {k[6:]: v for k, v in flat.items() if k.startswith("fault.")}
     limits = dict(DEFAULT_LIMITS)
     limits.update(_limits({k[7:]: v for k, v in flat.items() if k.startswith("limits.")}))
-    rest = {k: v for k, v in flat.items() if not k.startswith(("plant.", "fault.", "limits."))}
+    if "camera" in data and not isinstance(data["camera"], dict):
+        raise ScenarioError(f"camera must be a table ([camera] with its keys), got {data['camera']!r}")
+    camera = {k[7:]: v for k, v in flat.items() if k.startswith("camera.")}
+    if camera or isinstance(data.get("camera"), dict) or "camera" in flat:
+        camera = camera or {}
+    else:
+        camera = None
+    flat.pop("camera", None)
+    rest = {k: v for k, v in flat.items() if not k.startswith(("plant.", "fault.", "limits.", "camera."))}
     unknown = sorted(set(rest) - set(_KEYS)) + sorted(f"fault.{k}" for k in set(fault) - set(_FAULT_KEYS))
     if unknown:     # a quoted TOML key may hold a newline: shown escaped, the message stays one line
         shown = ", ".join(k if k.isprintable() and k.strip() else repr(k) for k in unknown)
@@ -354,7 +369,7 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
                                         ("algorithm", "algorithm", ALGORITHMS, "gauss-seidel")):
         if not _one_of(v.get(attr, default), choices):
             raise ScenarioError(f"{key} must be one of {', '.join(choices)}, got {v[attr]!r}")
-    s = Scenario(name=name, plant=plant, fault=fault, limits=limits, source=source, **v)
+    s = Scenario(name=name, plant=plant, fault=fault, limits=limits, source=source, camera=camera, **v)
 
     # time base: everything on integer ns, the controller grid on the plant's
     for key, seconds in (("plant_timestep", s.plant_timestep), ("controller_period", s.controller_period),
@@ -385,6 +400,9 @@ def from_mapping(data: dict, *, name: str = "scenario", source: str = "",
             raise ScenarioError(f"{key}: {exc}") from None
     if s.fault:
         _check_fault(s.fault, s.duration)
+    if s.camera is not None:
+        from cosim.camera.config import check
+        check(s)
     return s
 
 

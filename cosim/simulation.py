@@ -136,10 +136,20 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     def fmu(given, model):
         return Path(given) if given else ensure_fmu(model, s.fmi_version, quiet=quiet)
 
+    camera = None
+    if s.camera is not None:
+        from cosim.camera import system as camera_system
+        camera = camera_system.camera_setup(s)
+        if camera.image_rate_hz or camera.mode == "image":
+            from cosim.camera.images import require_headless
+            require_headless()          # before anything imports mujoco with another backend
     plant = FMUParticipant(fmu(s.plant_fmu, "quattro_mujoco"), "plant", step_ns=s.plant_step_ns,
                            parameters=plant_parameters(s))
-    measurement = FMUParticipant(fmu(s.measurement_fmu, "leg_directions"), "measurement", step_ns=s.period_ns,
-                                 parameters=measurement_parameters(s))
+    if camera is not None:
+        measurement = camera_system.measurement(s, camera, quiet=quiet)
+    else:
+        measurement = FMUParticipant(fmu(s.measurement_fmu, "leg_directions"), "measurement", step_ns=s.period_ns,
+                                     parameters=measurement_parameters(s))
     times, rows = reference_table(s)
     reference = TableSource("reference", REFERENCE_PORTS, times, rows, step_ns=s.period_ns)
     fmu_path = fmu(s.controller_fmu, "quattro_vs")
@@ -153,11 +163,14 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
     connections = []
     for i in range(1, 5):
         for j in range(1, 4):
-            connections.append(Connection("plant", f"u[{i},{j}]", "measurement", f"u_true[{i},{j}]"))
+            if camera is None:
+                connections.append(Connection("plant", f"u[{i},{j}]", "measurement", f"u_true[{i},{j}]"))
             connections.append(Connection("measurement", f"u[{i},{j}]", "controller", f"u[{i},{j}]"))
             connections.append(Connection("reference", f"u_d[{i},{j}]", "controller", f"u_d[{i},{j}]"))
         connections.append(Connection("plant", f"q[{i}]", "controller", f"q[{i}]"))
         connections.append(Connection("controller", f"qdot_cmd[{i}]", "plant", f"qdot_cmd[{i}]"))
+    if camera is not None:
+        connections += camera_system.pose_connections()
     system = System([plant, measurement, reference, controller], connections, algorithm=s.algorithm)
 
     # every 10 ms: a divergence is caught within a few periods, at a tenth of the cost of every
@@ -173,14 +186,19 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
         from cosim.recording.recorder import Recorder, scene_of
         log_path = Path(output) if output else s.output_path
         attachments = [(f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml())
-                       for p in (plant, measurement, controller)]
+                       for p in (plant, measurement, controller) if hasattr(p, "model_description_xml")]
         if s.source:
             attachments.insert(0, ("scenario.toml", "application/toml", s.source.encode()))
         metadata = {"scenario": s.as_dict()}
+        if camera is not None:
+            metadata["camera"] = camera.describe()
         if manipulators:
             metadata["faults"] = {f"fault{i}": m.describe() for i, m in enumerate(manipulators)}
-        observers.append(Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
-                                  scene_rate_hz=s.scene_rate))
+        recorder = Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
+                            scene_rate_hz=s.scene_rate)
+        if camera is not None and camera.image_rate_hz:
+            observers.append(camera_system.image_observer(s, camera, recorder))   # it writes through the recorder
+        observers.append(recorder)
     return system, observers, manipulators, log_path
 
 

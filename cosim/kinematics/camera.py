@@ -242,7 +242,7 @@ class Camera:
         up = np.asarray(up_base, dtype=float)
         down = -(up - (up @ z) * z)
         if not np.linalg.norm(down) > 1e-9 * max(np.linalg.norm(up), 1e-300):
-            raise InputError(f"camera {name}: up_base {tuple(up)} is along the optical axis; give an image-up "
+            raise InputError(f"camera {name}: up_base {tuple(float(v) for v in up)} is along the optical axis; give an image-up "
                              "direction that is not")
         y = down / np.linalg.norm(down)
         return cls(position_m=c, R_base_cam=np.column_stack([np.cross(y, z), y, z]), intrinsics=intrinsics,

@@ -121,6 +121,7 @@ class Recorder(Observer):
         self.writer = writer
         self.messages = 0
         self._sink = None
+        self._extra = []            # channels other observers write (add_channel): [spec, sink index, queue]
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with open(self.path, "ab"):
@@ -184,6 +185,8 @@ class Recorder(Observer):
         self._next_batch_k = batch_stride
         self._next_flush_ns = self.flush_every_ns
         self._k = 0
+        for extra in self._extra:
+            extra[1] = sink.channel(*extra[0])
         self._write_metadata(system)
         for name, media_type, data in self.attachments:
             sink.attach(t_ns, name, media_type, data)
@@ -265,6 +268,21 @@ class Recorder(Observer):
             self._write_batch(int(t_ns[-1]))
             self._next_batch_k = (self._k // self._batch_stride + 1) * self._batch_stride
 
+    # -- channels of other observers ------------------------------------------------------
+    def add_channel(self, topic: str, schema_name: str, schema_encoding: str, schema: bytes, message_encoding: str,
+                    metadata: dict | None = None) -> int:
+        """A channel for messages another observer makes (a camera's images, say); returns the handle
+        :meth:`write` takes. May be called before :meth:`start` (the channel opens with the log)."""
+        spec = (topic, schema_name, schema_encoding, bytes(schema), message_encoding,
+                {str(k): str(v) for k, v in (metadata or {}).items()})
+        self._extra.append([spec, None if self._sink is None else self._sink.channel(*spec), []])
+        return len(self._extra) - 1
+
+    def write(self, handle: int, t_ns: int, payload: bytes) -> None:
+        """One message (its encoded bytes) on a channel of :meth:`add_channel` at log time ``t_ns``; it goes
+        to the file with the next batch, in time order with the signals."""
+        self._extra[handle][2].append((int(t_ns), bytes(payload)))
+
     def _write_batch(self, t_ns: int) -> None:
         """Pack everything buffered and hand it to the sink."""
         streams = []
@@ -272,6 +290,11 @@ class Recorder(Observer):
             if buf.n:
                 streams.append(_pack(buf))
                 buf.n = 0
+        for extra in self._extra:
+            if extra[2] and extra[1] is not None:
+                times = np.array([t for t, _ in extra[2]], dtype=np.int64)
+                streams.append((extra[1], times, [p for _, p in extra[2]], None))
+                extra[2] = []
         if streams or self._scene_times:
             self.messages += self._sink.batch(streams, self._scene_times, self._scene_poses)
             self._scene_times, self._scene_poses = [], []
