@@ -100,5 +100,7 @@ def _ensure_fmus(sweep) -> None:
     from cosim.native import available
     for version in sorted({p.scenario.fmi_version for p in sweep.points if not p.scenario.controller_fmu}):
         ensure_fmu("quattro_vs", version, quiet=True)
+    for version in sorted({p.scenario.fmi_version for p in sweep.points if p.scenario.camera is not None}):
+        ensure_fmu("leg_camera", version, quiet=True)
     if any(p.scenario.engine != "python" for p in sweep.points):
         available()     # a local cluster's workers then load it from the cache; a failure is theirs to report

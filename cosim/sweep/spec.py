@@ -218,7 +218,7 @@ def _flat_table(table, what, where) -> dict:
     out = {}
     for k, v in table.items():
         # nested tables ([grid.noise] seed = [...]) become dotted keys, as in a scenario file
-        if isinstance(v, dict) and k in ("noise", "plant", "fault"):
+        if isinstance(v, dict) and k in ("noise", "plant", "fault", "camera"):
             for kk, vv in _flat_table(v, what, where).items():
                 out[f"{k}.{kk}"] = vv
         else:
@@ -229,7 +229,7 @@ def _flat_table(table, what, where) -> dict:
 def _check_key(key: str, what: str, where: str) -> None:
     if key in RESERVED:
         raise ScenarioError(f"{where}: {what}: {key} is set by the sweep (use `cosim sweep --logs` for logs)")
-    if key in DERIVED_KEYS or key in SCENARIO_KEYS or key.startswith("plant."):
+    if key in DERIVED_KEYS or key in SCENARIO_KEYS or key.startswith(("plant.", "camera.")):
         return
     valid = [k for k in SCENARIO_KEYS if k not in RESERVED] + list(DERIVED_KEYS)
     raise ScenarioError(f"{where}: {what}: unknown key {key!r}; valid: {', '.join(valid)}")

@@ -296,3 +296,101 @@ def test_bad_arguments_and_too_little_space(lib):
                               None, 10, wp, res) == -2
     u, c = D3(), (ctypes.c_double * 9)()
     assert lib.cm_fuse_planes(ptr(np.eye(3)[:1]), ptr(np.zeros(9)), 1, ptr(np.ones(3)), 3, u, c) == -1
+
+
+class CEdgeLine(ctypes.Structure):
+    _fields_ = [("n_all", ctypes.c_int), ("start", ctypes.c_double), ("step", ctypes.c_double),
+                ("n_runs", ctypes.c_int), ("runs", (ctypes.c_int * 2) * 64), ("n", ctypes.c_int),
+                ("first", ctypes.c_int), ("last", ctypes.c_int), ("sum_k", ctypes.c_double),
+                ("sum_k2", ctypes.c_double)]
+
+
+def _fast_lib(lib):
+    P, d = ctypes.POINTER, ctypes.c_double
+    lib.cm_edge_line_points.restype = ctypes.c_int
+    lib.cm_edge_line_points.argtypes = [P(CCamera), P(CView), P(CEdge), ctypes.c_int, P(CCapsule), ctypes.c_void_p,
+                                        ctypes.c_int, ctypes.c_int, P(CEdgeLine)]
+    lib.cm_kept_points.restype = ctypes.c_int
+    lib.cm_kept_points.argtypes = [P(CView), P(CEdgeLine), ctypes.c_int, P(d), ctypes.c_int]
+    lib.cm_fit_moments.argtypes = [P(CView), P(CEdgeLine), ctypes.c_int, d, P(d), d, d, P(d), P(d), P(d), P(d)]
+    return lib
+
+
+def test_hiding_by_runs_keeps_exactly_the_points_numpy_keeps(lib):
+    """Many poses and cameras, the capsules' images bounding where points are tested: the same kept points as
+    testing every point against every capsule (numpy), with plenty of hiding, and the runs' moments right."""
+    _fast_lib(lib)
+    rng = np.random.default_rng(21)
+    edge = cm.EdgeModel(sigma_px=0.0, min_points=2)
+    hidden_lines = hidden_points = lines = 0
+    for P in sample_workspace(14, seed=22):
+        rods = cm.quattro_rods(P)
+        occ = cm.quattro_occluders(rods, R_ROD, R_ARM)
+        caps = c_capsules(occ)
+        for cam in (random_camera(rng), *cm.default_rig((1024, 768))):
+            ccam = c_camera(cam)
+            for i in range(4):
+                for j in range(2):
+                    geo = cm.rod_geometry(cam, *rods[i, j], R_ROD, edge)
+                    if int(geo.status) != cm.VISIBLE:
+                        continue
+                    view = CView()
+                    lib.cm_rod_geometry(ccam, ptr(rods[i, j, 0]), ptr(rods[i, j, 1]), R_ROD, c_edge(edge), view)
+                    ref = cm.edge_points(cam, geo, edge, occ, 2 * i + j)
+                    every = cm.edge_points(cam, geo, edge, None)
+                    for k in range(2):
+                        el = CEdgeLine()
+                        n = lib.cm_edge_line_points(ccam, view, c_edge(edge), k, caps, None, len(occ.radii), 2 * i + j,
+                                                    el)
+                        assert n == len(ref[k]) == el.n
+                        buf = np.zeros((max(n, 1), 2))
+                        assert lib.cm_kept_points(view, el, k, buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                                                  len(buf)) == n
+                        np.testing.assert_allclose(buf[:n], ref[k], atol=1e-9)
+                        if n:
+                            kept = [int(round(float(np.linalg.norm(p - every[k][0])) / 1.0)) for p in (ref[k][0],
+                                                                                                      ref[k][-1])]
+                            assert (el.first, el.last) == tuple(kept)
+                            keep = np.ones(el.n_all, dtype=bool)
+                            for a, b in np.ctypeslib.as_array(el.runs)[:el.n_runs]:
+                                keep[a:b + 1] = False
+                            ks = np.flatnonzero(keep)
+                            assert el.sum_k == ks.sum() and el.sum_k2 == (ks ** 2).sum()
+                        lines += 1
+                        if len(ref[k]) < len(every[k]):
+                            hidden_lines += 1
+                            hidden_points += len(every[k]) - len(ref[k])
+    assert lines > 300 and hidden_lines > 25 and hidden_points > 3000, (lines, hidden_lines, hidden_points)
+
+
+def test_the_fit_from_moments_is_the_fit_of_the_points(lib):
+    """Without noise it is the fit of the kept points; with noise its law is the law of fits of noisy points
+    (two-sample Kolmogorov-Smirnov on the line's angle and offset, seeded)."""
+    from scipy import stats
+    _fast_lib(lib)
+    P = np.array([0.05, -0.2, -0.85])
+    rods = cm.quattro_rods(P)
+    occ = cm.quattro_occluders(rods, R_ROD, R_ARM)
+    cam = cm.default_rig((640, 480))[1]
+    edge = cm.EdgeModel(sigma_px=0.0)
+    view = CView()
+    lib.cm_rod_geometry(c_camera(cam), ptr(rods[0, 0, 0]), ptr(rods[0, 0, 1]), R_ROD, c_edge(edge), view)
+    el = CEdgeLine()
+    n = lib.cm_edge_line_points(c_camera(cam), view, c_edge(edge), 1, c_capsules(occ), None, len(occ.radii), 0, el)
+    pts = np.zeros((n, 2))
+    lib.cm_kept_points(view, el, 1, pts.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), n)
+    l, t, m, lam = D3(), D2(), D2(), D2()
+    lib.cm_fit_moments(view, el, 1, 0.0, ptr(np.zeros(5)), 0.0, 0.0, l, t, m, lam)
+    np.testing.assert_allclose(list(l), cm.fit_line(pts), rtol=0, atol=1e-9)
+    sigma, draws = 2.0, 3000
+    rng = np.random.default_rng(23)
+    a_m, a_p = np.empty((draws, 3)), np.empty((draws, 3))
+    for d in range(draws):
+        z = rng.standard_normal(5)
+        lib.cm_fit_moments(view, el, 1, sigma, ptr(z), float(rng.chisquare(n - 2)), float(rng.chisquare(n - 3)),
+                           l, t, m, lam)
+        a_m[d] = list(l)
+        a_p[d] = cm.fit_line(pts + sigma * rng.standard_normal(pts.shape))
+    for q in (0, 2):
+        assert stats.ks_2samp(a_m[:, q], a_p[:, q]).pvalue > 1e-3, q
+    np.testing.assert_allclose(a_m.std(axis=0), a_p.std(axis=0), rtol=0.08)

@@ -170,3 +170,40 @@ def test_a_chunk_cut_among_its_message_indexes_keeps_every_channel(tmp_path):
         # both channels reach the second chunk's last messages (the controller's every 1 ms)
         assert log[name].t_ns[-1] >= second.message_end_time - 1_000_000
         np.testing.assert_array_equal(log[name].values, whole[name].values[:n])
+
+
+@pytest.mark.parametrize("writer", ["inline", "process"])
+def test_channels_of_other_observers_go_out_in_time_order_with_the_signals(tmp_path, writer):
+    """add_channel before the run (the channel opens with the log) and during it; write() messages of any size
+    reach the file in time order with the recorded signals."""
+    from mcap.reader import make_reader
+    from cosim.master.execution import Observer
+    path = tmp_path / "extra.mcap"
+    plant, ctrl = Integrator(step_ns=500_000), Gain(step_ns=1_000_000)
+    system = System([plant, ctrl], ["plant.x -> controller.x", "controller.u -> plant.u"])
+    rec = Recorder(path, writer=writer)
+    early = rec.add_channel("/extra/early", "test.Blob", "", b"", "application/octet-stream")
+
+    class Writer(Observer):
+        sample_every_ns = 10_000_000
+
+        def start(self, system, t_ns):
+            self.late = rec.add_channel("/extra/late", "test.Blob", "", b"", "application/octet-stream",
+                                        {"what": "late"})
+
+        def sample(self, t_ns, phase):
+            rec.write(early, t_ns, bytes(range(t_ns // 10_000_000 % 200)))     # sizes 0, 1, 2, ...
+            rec.write(self.late, t_ns, b"x")
+
+    Execution(system, [Writer(), rec]).run(100_000_000)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        seen = [(channel.topic, message.log_time, message.data) for _, channel, message in
+                reader.iter_messages(log_time_order=False)]
+    early_msgs = [(t, d) for topic, t, d in seen if topic == "/extra/early"]
+    assert [t for t, _ in early_msgs] == list(range(0, 100_000_001, 10_000_000))
+    assert all(len(d) == k for k, (_, d) in enumerate(early_msgs))
+    assert len([1 for topic, _, _ in seen if topic == "/extra/late"]) == 11
+    times = [t for _, t, _ in seen]
+    assert times == sorted(times)            # one time order in the file, signals and extra channels together
+    assert not read_log(path).problems
