@@ -38,7 +38,7 @@
 #define RODS 2
 #define QUEUE 16                 /* frames in flight: latency up to QUEUE - 1 frame periods */
 #define MOMENTS_STREAM (UINT64_C(1) << 62)
-#define DRAWS_PER_LINE 16        /* uniforms a line's fit takes in the moments sampler */
+#define DRAWS_PER_LINE 32        /* draws reserved for a line's fit in the moments sampler (4 polar pairs) */
 #define POINT_BITS 22            /* per-point sampler: 2^21 points a line at most */
 #define PI 3.14159265358979323846
 
@@ -118,6 +118,27 @@ static void normal_pair(uint64_t seed, uint64_t n, double *a, double *b)
     double r = sqrt(-2.0 * log(1.0 - rng_uniform(seed, n))), phi = 2.0 * PI * rng_uniform(seed, n + 1);
     *a = r * cos(phi);
     *b = r * sin(phi);
+}
+
+/* two standard normals from the block of POLAR_TRIES draws at n: Marsaglia's polar method (no sine or
+   cosine) on the first draw whose two 32-bit halves, as uniforms on (-1, 1), fall inside the unit disc; if
+   none does (probability (1 - pi/4)^POLAR_TRIES, 5e-6), Box-Muller on the first two draws */
+#define POLAR_TRIES 8
+static void normal_pair_polar(uint64_t seed, uint64_t n, double *a, double *b)
+{
+    const double half32 = 0x1.0p-31;
+    for (int k = 0; k < POLAR_TRIES; k++) {
+        uint64_t bits = rng_bits(seed, n + (uint64_t)k);
+        double x = ((double)(bits >> 32) + 0.5) * half32 - 1.0, y = ((double)(bits & 0xFFFFFFFFu) + 0.5) * half32 - 1.0;
+        double s = x * x + y * y;
+        if (s < 1.0) {
+            double f = sqrt(-2.0 * log(s) / s);
+            *a = x * f;
+            *b = y * f;
+            return;
+        }
+    }
+    normal_pair(seed, n, a, b);
 }
 
 /* chi-square with k degrees of freedom from a standard normal (Wilson-Hilferty); it enters the fit at
@@ -300,7 +321,8 @@ static int observe_rod(rig *s, uint64_t seed, uint64_t frame, int c, int i, int 
     }
     if (out->n_points[0] < e->min_points || out->n_points[1] < e->min_points)
         return out->status = CM_OCCLUDED;
-    double lines[2][3], cov[2][9], t[2], m[2], lam[2], p_first[2], p_last[2];
+    double lines[2][3], p_first[2], p_last[2];
+    cm_line_fit fits[2];
     for (int k = 0; k < 2; k++) {
         uint64_t id = line_id(frame, c, i, j, k);
         if (s->moments) {
@@ -309,11 +331,12 @@ static int observe_rod(rig *s, uint64_t seed, uint64_t frame, int c, int i, int 
             if (e->sigma_px > 0) {
                 uint64_t n0 = MOMENTS_STREAM + id * DRAWS_PER_LINE;
                 for (int p = 0; p < 4; p++)
-                    normal_pair(seed, n0 + 2 * (uint64_t)p, &z[2 * p], &z[2 * p + 1]);
+                    normal_pair_polar(seed, n0 + POLAR_TRIES * (uint64_t)p, &z[2 * p], &z[2 * p + 1]);
                 chi_a = chi2_wh(el[k].n - 2.0, z[5]);
                 chi_b = chi2_wh(el[k].n - 3.0, z[6]);
             }
-            cm_fit_moments(&view, &el[k], k, e->sigma_px, z, chi_a, chi_b, lines[k], t, m, lam);
+            cm_fit_moments(&view, &el[k], k, e->sigma_px, z, chi_a, chi_b, lines[k], fits[k].t, fits[k].m,
+                           fits[k].lam);
         } else {
             double *pts = s->points;
             int n = cm_kept_points(&view, &el[k], k, pts, s->max_points);
@@ -341,13 +364,13 @@ static int observe_rod(rig *s, uint64_t seed, uint64_t frame, int c, int i, int 
                     p[1] = e->quantisation_px * nearbyint(p[1] / e->quantisation_px);
                 }
             }
-            cm_fit_line(pts, n, lines[k], t, m, lam);
+            cm_fit_line(pts, n, lines[k], fits[k].t, fits[k].m, fits[k].lam);
         }
-        cm_line_covariance_moments(t, m, lam, el[k].n, cov[k]);
+        fits[k].n = el[k].n;
     }
     cm_edge_point(&view, &el[0], 0, el[0].first, p_first);
     cm_edge_point(&view, &el[0], 0, el[0].last, p_last);
-    cm_rod_from_lines(&s->assumed[c], lines, cov, p_first, p_last, out);
+    cm_rod_from_lines(&s->assumed[c], lines, fits, p_first, p_last, out);
     return out->status = CM_VISIBLE;
 }
 

@@ -456,7 +456,8 @@ int cm_edge_line_points(const cm_camera *cam, const cm_rod_view *v, const cm_edg
     double length = v->length_px[j];
     if (!(length > 0))
         return 0;
-    double full = hypot(v->pb[j][0] - v->pa[j][0], v->pb[j][1] - v->pa[j][1]);
+    double du = v->pb[j][0] - v->pa[j][0], dv = v->pb[j][1] - v->pa[j][1];
+    double full = sqrt(du * du + dv * dv);     /* as hypot: lengths of a few thousand px cannot overflow */
     int n = (int)floor(length / edge->spacing_px + 1e-9) + 1;
     out->n_all = n;
     out->start = v->s_lo[j] + 0.5 * (length - (n - 1) * edge->spacing_px) / full;
@@ -478,8 +479,15 @@ int cm_edge_line_points(const cm_camera *cam, const cm_rod_view *v, const cm_edg
             box[i] = min2(e0, e1) - 1e-6;
             box[2 + i] = max2(e0, e1) + 1e-6;
         }
+        const double plane_c = dot3(v->planes[j], cam->position_m);
         for (int m = 0; m < n_occ; ++m) {
             if (occ[m].rod_index == rod_index && rod_index >= 0)
+                continue;
+            /* the rays to the line's points lie in its interpretation plane: a capsule that does not reach
+               that plane hides none of them */
+            double da = dot3(v->planes[j], occ[m].a) - plane_c, db = dot3(v->planes[j], occ[m].b) - plane_c;
+            double reach = occ[m].radius_m * (1.0 + 1e-9) + 1e-12;
+            if ((da > reach && db > reach) || (da < -reach && db < -reach))
                 continue;
             cm_capsule_image here;
             const cm_capsule_image *im = img ? img + m : (cm_capsule_images(cam, occ + m, 1, &here), &here);
@@ -637,7 +645,7 @@ void cm_fit_moments(const cm_rod_view *v, const cm_edge_line *e, int j, double s
                     double chi2_a, double chi2_b, double l[3], double t_out[2], double m_out[2], double lam_out[2])
 {
     double d[2] = {v->pb[j][0] - v->pa[j][0], v->pb[j][1] - v->pa[j][1]};
-    double full = hypot(d[0], d[1]);
+    double full = sqrt(d[0] * d[0] + d[1] * d[1]);
     double t[2] = {d[0] / full, d[1] / full}, a[2] = {-t[1], t[0]};
     double n = e->n, kbar = e->sum_k / n;
     double var_k = e->sum_k2 - n * kbar * kbar;         /* sum of (k - kbar)^2 */
@@ -653,7 +661,11 @@ void cm_fit_moments(const cm_rod_view *v, const cm_edge_line *e, int j, double s
     double Stt = (sq + sigma * z[2]) * (sq + sigma * z[2]) + s2 * chi2_a;
     double Sta = sigma * sq * z[3] + s2 * (z[2] * z[3] + c1 * z[4]);
     double Saa = s2 * (z[3] * z[3] + z[4] * z[4] + chi2_b);
-    double psi = 0.5 * atan2(2.0 * Sta, Stt - Saa), c = cos(psi), s = sin(psi);
+    /* the principal axis at angle psi from t, psi = atan2(2 Sta, Stt - Saa) / 2, by the half-angle formulas
+       (Stt > Saa: |psi| < pi/4, cos psi > 0.7) */
+    double dS = 0.5 * (Stt - Saa), h = sqrt(dS * dS + Sta * Sta);
+    double cos2 = h > 0 ? dS / h : 1.0, sin2 = h > 0 ? Sta / h : 0.0;
+    double c = sqrt(0.5 * (1.0 + cos2)), s = 0.5 * sin2 / c;
     double tf[2] = {c * t[0] + s * a[0], c * t[1] + s * a[1]};
     if (tf[0] * t[0] + tf[1] * t[1] < 0) {
         tf[0] = -tf[0];
@@ -666,9 +678,9 @@ void cm_fit_moments(const cm_rod_view *v, const cm_edge_line *e, int j, double s
     if (t_out) { t_out[0] = tf[0]; t_out[1] = tf[1]; }
     if (m_out) { m_out[0] = m[0]; m_out[1] = m[1]; }
     if (lam_out) {
-        double mean = 0.5 * (Stt + Saa), half = hypot(0.5 * (Stt - Saa), Sta);
-        lam_out[0] = mean - half;
-        lam_out[1] = mean + half;
+        double mean = 0.5 * (Stt + Saa);
+        lam_out[0] = mean - h;
+        lam_out[1] = mean + h;
     }
 }
 
@@ -695,22 +707,25 @@ static void line_to_plane_jacobian(const cm_camera *cam, const double l[3], doub
             J[3 * i + j] = P[3 * i + 0] * RK[0 + j] + P[3 * i + 1] * RK[3 + j] + P[3 * i + 2] * RK[6 + j];
 }
 
-void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], double line_cov[2][9],
+void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], const cm_line_fit fits[2],
                        const double p_first[2], const double p_last[2], cm_rod_result *out)
 {
     for (int j = 0; j < 2; ++j) {
-        const double *Cl = line_cov[j];
-        double Jn[9], T[9];
+        const cm_line_fit *f = &fits[j];
+        double Jn[9];
         memcpy(out->lines[j], lines[j], sizeof(out->lines[j]));
         cm_line_to_plane(cam, lines[j], out->planes[j]);
         line_to_plane_jacobian(cam, lines[j], Jn);
-        for (int a = 0; a < 3; ++a)          /* Jn Cl Jn^T */
-            for (int b = 0; b < 3; ++b)
-                T[3 * a + b] = Jn[3 * a + 0] * Cl[0 + b] + Jn[3 * a + 1] * Cl[3 + b] + Jn[3 * a + 2] * Cl[6 + b];
-        for (int a = 0; a < 3; ++a)
-            for (int b = 0; b < 3; ++b)
-                out->plane_cov[j][3 * a + b] = T[3 * a + 0] * Jn[3 * b + 0] + T[3 * a + 1] * Jn[3 * b + 1]
-                                               + T[3 * a + 2] * Jn[3 * b + 2];
+        /* Jn Cl Jn^T with Cl = G v v^T + e3 e3^T / n (cm_line_covariance_moments): two rank-one terms */
+        double G = (f->lam[0] + f->lam[1]) / ((f->lam[1] - f->lam[0]) * (f->lam[1] - f->lam[0]));
+        double v[3] = {f->t[0], f->t[1], -(f->t[0] * f->m[0] + f->t[1] * f->m[1])}, a[3], b[3];
+        for (int i = 0; i < 3; ++i) {
+            a[i] = Jn[3 * i] * v[0] + Jn[3 * i + 1] * v[1] + Jn[3 * i + 2] * v[2];
+            b[i] = Jn[3 * i + 2];
+        }
+        for (int i = 0; i < 3; ++i)
+            for (int k = 0; k < 3; ++k)
+                out->plane_cov[j][3 * i + k] = G * a[i] * a[k] + b[i] * b[k] / f->n;
     }
     double r0[3], r1[3];
     cm_ray(cam, p_first, r0);
@@ -737,7 +752,8 @@ int cm_observe_rod_calibrated(const cm_camera *seen, const cm_camera *assumed, c
     }
     if (out->n_points[0] < edge->min_points || out->n_points[1] < edge->min_points)
         return out->status = CM_OCCLUDED;
-    double lines[2][3], cov[2][9];
+    double lines[2][3];
+    cm_line_fit fits[2];
     for (int j = 0; j < 2; ++j) {
         double *p = work + j * n_max * 2;
         const double *z = std_normal ? std_normal + j * n_max * 2 : 0;
@@ -747,11 +763,10 @@ int cm_observe_rod_calibrated(const cm_camera *seen, const cm_camera *assumed, c
             if (edge->quantisation_px > 0)   /* nearbyint rounds half to even, as numpy.round */
                 p[k] = edge->quantisation_px * nearbyint(p[k] / edge->quantisation_px);
         }
-        double t[2], m[2], lam[2];
-        cm_fit_line(p, out->n_points[j], lines[j], t, m, lam);
-        cm_line_covariance_moments(t, m, lam, out->n_points[j], cov[j]);
+        cm_fit_line(p, out->n_points[j], lines[j], fits[j].t, fits[j].m, fits[j].lam);
+        fits[j].n = out->n_points[j];
     }
-    cm_rod_from_lines(assumed, lines, cov, work, work + 2 * (out->n_points[0] - 1), out);
+    cm_rod_from_lines(assumed, lines, fits, work, work + 2 * (out->n_points[0] - 1), out);
     return out->status = CM_VISIBLE;
 }
 

@@ -154,10 +154,16 @@ void cm_fit_moments(const cm_rod_view *view, const cm_edge_line *e, int line, do
                     double chi2_a, double chi2_b, double l[3], double t[2], double m[2], double lam[2]);
 /* covariance of a fitted line per unit point noise from its tangent, centroid, scatter eigenvalues and n */
 void cm_line_covariance_moments(const double t[2], const double m[2], const double lam[2], int n, double cov[9]);
+/* what a line's first-order covariance needs of its fit (cm_line_covariance_moments) */
+typedef struct {
+    double t[2], m[2], lam[2];
+    int n;
+} cm_line_fit;
 /* a rod from its two fitted image lines, measured with camera `cam` (the one the measurement assumes):
-   planes, their covariances (line_cov: each line's per unit noise), and the direction with its sign from
-   the rays through p_first and p_last (image points of line 0 near the B end and farther along) */
-void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], double line_cov[2][9],
+   planes, their covariances per unit noise (from the fits: the line's covariance G v v^T + e3 e3^T / n
+   carried through the back-projection's Jacobian), and the direction with its sign from the rays through
+   p_first and p_last (image points of line 0 near the B end and farther along) */
+void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], const cm_line_fit fits[2],
                        const double p_first[2], const double p_last[2], cm_rod_result *out);
 
 /* the whole measurement of one rod: edge points, noise (sigma_px * std_normal, line j using
