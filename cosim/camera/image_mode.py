@@ -146,6 +146,11 @@ class ImageCamera(Participant):
                 "cameras": ", ".join(c.name for c in self.setup.rig),
                 "edge_rms_px": f"{np.median(self.edge_rms_px):.4g}" if self.edge_rms_px else ""}
 
+    def measure(self, body_pose, frame: int = 0) -> np.ndarray:
+        """The outputs (in port order) of one frame of these body poses (13, 7), outside a run."""
+        self._poses[:] = np.asarray(body_pose, dtype=float).ravel()
+        return self._frame(frame, frame * self.setup.frame_period_ns)
+
     # -- one frame ---------------------------------------------------------------------
     def _frame(self, frame: int, t_ns: int) -> np.ndarray:
         from cosim.camera.images import rods_from_poses

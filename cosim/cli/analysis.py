@@ -105,8 +105,37 @@ def register_camera_study(subparsers) -> None:
     p.add_argument("--monte-carlo", type=int, default=100, metavar="N",
                    help="draws of the full pipeline checking the first order at the recommended rig (default 100)")
     p.add_argument("--pdf", action="store_true", help="also write the figure as PDF")
+    p.add_argument("--runs", action="store_true",
+                   help="also co-simulate Simulation 2 with the camera FMU: the final error against edge noise, the "
+                        "cameras' distance, calibration errors and frame rate for {1,2}, {1,3} and all legs, beside "
+                        "eq. 21 at the equivalent cone (camera_runs.csv, .md, .png; 24 runs of 10 s, about a minute)")
+    p.add_argument("--image-check", action="store_true",
+                   help="also measure the directions from MuJoCo renders (the image-based mode) at poses of "
+                        "Simulation 2 and compare them with the geometric model, and run Simulation 2 ({1,3}, 20 frames "
+                        "a second, 5 s) with it and with the geometric FMU (a few minutes; needs MUJOCO_GL=egl or "
+                        "osmesa)")
+    p.add_argument("--only-runs", action="store_true", help="skip the placement study (with --runs, --image-check)")
     add_json(p)
     p.set_defaults(handler=_camera_study)
+
+
+def _camera_runs(args) -> dict:
+    """The co-simulations and the image-based check of camera-study --runs / --image-check."""
+    import sys
+
+    from cosim.analysis import camera_runs as cr
+    if args.image_check:
+        from cosim.camera.images import require_headless
+        require_headless()
+    say = None if args.json else (lambda text: print(text, file=sys.stderr, flush=True))
+    rows = cr.camera_runs(quick=args.quick, progress=say) if args.runs else []
+    check = cr.image_check(progress=say) if args.image_check else None
+    if args.image_check:
+        rows += cr.image_run(duration_s=2.0 if args.quick else 5.0, progress=say)
+    files = []
+    if rows:
+        files = cr.write(rows, args.output, check, pdf=args.pdf)
+    return {"rows": rows, "check": check, "files": files}
 
 
 def _camera_study(args) -> int:
@@ -114,6 +143,18 @@ def _camera_study(args) -> int:
     from cosim.kinematics.camera import EdgeModel
     if args.monte_carlo < 0:
         raise InputError(f"--monte-carlo must be a whole number >= 0, got {args.monte_carlo}")
+    if args.only_runs and not (args.runs or args.image_check):
+        raise InputError("--only-runs needs --runs or --image-check")
+    extra = _camera_runs(args) if (args.runs or args.image_check) else None
+    if extra is not None and args.only_runs:
+        from dataclasses import asdict
+        if args.json:
+            print_json({"runs": [asdict(r) for r in extra["rows"]],
+                        "image_check": asdict(extra["check"]) if extra["check"] else None,
+                        "files": [str(f) for f in extra["files"]]})
+        else:
+            _print_runs(extra)
+        return 0
     study = camera_study(quick=args.quick, edge=EdgeModel(sigma_px=args.pixel_noise_px),
                          monte_carlo_draws=0 if args.quick else args.monte_carlo)
     files = write_study(study, args.output, pdf=args.pdf)
@@ -133,7 +174,28 @@ def _camera_study(args) -> int:
     print(table(rows, ["legs", "worst dir. std (deg)", "equiv. cone at goal (deg)", "paper (deg)",
                        "eq.21 camera (mm)", "eq.21 equiv. cone (mm)"]))
     print("wrote " + ", ".join(str(f) for f in files))
+    if extra is not None:
+        _print_runs(extra)
     return 0
+
+
+def _print_runs(extra) -> None:
+    rows = []
+    for r in extra["rows"]:
+        rows.append([r.group, r.legs, f"{r.pixel_noise_px:g}", f"{r.distance_m:g}", f"{r.frame_rate_hz:g}",
+                     f"{1e3 * r.latency_s:g}", "yes" if r.converged else "no", f"{1e3 * r.rms_error_m:.4f}",
+                     f"{1e3 * r.predicted_rms_error_m:.4f}", f"{1e3 * r.eq21_cone_m:.4f}"])
+    if rows:
+        print(table(rows, ["group", "legs", "noise (px)", "posts (m)", "frames (Hz)", "latency (ms)", "converged",
+                           "RMS error (mm)", "predicted (mm)", "eq.21 at phi_eq (mm)"]))
+    c = extra["check"]
+    if c is not None:
+        import numpy as np
+        err = np.degrees(np.array(c.angle_error_rad))
+        print(f"image-based directions at {len(c.poses_m)} poses: median angle to the truth "
+              + ", ".join(f"leg {leg} {np.median(err[:, n]):.5f} deg" for n, leg in enumerate(c.legs))
+              + f"; edge scatter {c.edge_rms_px:.3f} px")
+    print("wrote " + ", ".join(str(f) for f in extra["files"]))
 
 
 def _grid_type(text: str) -> int:

@@ -143,12 +143,26 @@ def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFA
     MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
     S = np.asarray(cov, dtype=float)[..., leg_index(legs), :, :]
     gain, _ = worst_direction_gain(MT, shape=k_sigma ** 2 * S)
-    G = np.linalg.pinv(MT)                                                   # (..., 3, 3k)
-    k = len(legs)
-    Gb = G.reshape(G.shape[:-1] + (k, 3))                                   # (..., 3, k, 3)
-    Sp = np.einsum("...aic,...icd,...bid->...ab", Gb, S, Gb)
+    Sp = _platform_covariance(MT, S, len(legs))
     std = np.sqrt(np.maximum(np.linalg.eigvalsh(Sp)[..., -1], 0.0))
     return gain, std
+
+
+def _platform_covariance(MT, S, k):
+    G = np.linalg.pinv(MT)                                                   # (..., 3, 3k)
+    Gb = G.reshape(G.shape[:-1] + (k, 3))                                   # (..., 3, k, 3)
+    return np.einsum("...aic,...icd,...bid->...ab", Gb, S, Gb)
+
+
+def platform_covariance(P, legs, cov, geometry: Geometry = DEFAULT_GEOMETRY, q=None) -> np.ndarray:
+    """First-order covariance (..., 3, 3) (m^2) of the platform position that eq. (21)'s mapping M^T+ gives the
+    observed legs' direction errors of covariance cov (..., 4, 3, 3) at reachable positions P (..., 3)."""
+    legs = parse_legs(legs)
+    P = np.asarray(P, dtype=float)
+    if q is None:
+        q = inverse_kinematics(P, geometry)
+    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    return _platform_covariance(MT, np.asarray(cov, dtype=float)[..., leg_index(legs), :, :], len(legs))
 
 
 def max_position_error_camera(P, legs, cameras, rod_radius_m: float, edge: EdgeModel = EdgeModel(),
