@@ -2,10 +2,12 @@
 
 The camera FMU (leg_camera, the geometric model in C) and the plant FMU are each stepped alone on the
 compiled engine for the same simulated time, side by side in one process with interleaved repetitions:
-the plant at its 0.5 ms physics step (commands from a table), the camera at its frame rate on body poses
-from a table (the robot assembled along Simulation 2's straight path, 100 poses a second), the default
-rig, 0.5 px of edge noise. Each is timed as CPU time of the process (a run of T less a run of one step: the stepping, without a run's fixed start and stop). ``camera_fmu_ratio_<legs>_<rate>`` is the camera's
-stepping time over the plant's per simulated second (the issue's target: at most 0.10 at the default 100 Hz), for legs {1,3}
+the plant at its 0.5 ms physics step (commands from a table), the camera at its frame rate on body
+poses from a table (the robot assembled along Simulation 2's straight path, 100 poses a second), the
+default rig, 0.5 px of edge noise. Each is timed as CPU time of the process (a run of T less a run of
+one step: the stepping, without a run's fixed start and stop; on a shared machine the other processes'
+share is not counted). ``camera_fmu_ratio_<legs>_<rate>`` is the camera's stepping time over the
+plant's per simulated second (the issue's target: at most 0.10 at the default 100 Hz), for legs {1,3}
 and all four, at 100 Hz and at the controller's 1 kHz, and with per-point sampling at 100 Hz.
 
 Rendering (EGL; on this machine Mesa's llvmpipe software rasteriser): the

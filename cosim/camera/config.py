@@ -253,8 +253,8 @@ def _rig(t: dict) -> tuple:
         pixel = _number(t, "pixel_size_m", 0.0, strict=True)
         return tuple(c.replace(intrinsics=c.intrinsics.replace(
             focal_length_m=c.intrinsics.f_px * pixel, pixel_size_m=pixel)) for c in rig)
-    intr = _intrinsics("resolution_px, camera.fov_deg, camera.pixel_size_m", res, t["fov_deg"], None,
-                       t["pixel_size_m"])
+    _number(t, "pixel_size_m", 0.0, strict=True)
+    intr = _intrinsics("resolution_px, camera.fov_deg", res, t["fov_deg"], None, t["pixel_size_m"])
     try:
         return tuple(cm.post_camera(math.radians(a), height, distance, target, intr, name=f"cam{k + 1}")
                      for k, a in enumerate(az))
@@ -289,11 +289,8 @@ def setup(table: dict, *, controller_period_s: float, plant_timestep_s: float) -
             assumed.append(cm.miscalibrated(cam, **e))
         except InputError as exc:
             raise ScenarioError(f"camera.focal_length_error_m: {exc}") from None
-    try:
-        edge = cm.EdgeModel(sigma_px=_number(t, "pixel_noise_px", 0.0), quantisation_px=_number(t, "quantisation_px", 0.0),
-                            spacing_px=_number(t, "edge_spacing_px", 0.0, strict=True))
-    except InputError as exc:
-        raise ScenarioError(f"camera: {exc}") from None
+    sigma, q = _number(t, "pixel_noise_px", 0.0), _number(t, "quantisation_px", 0.0)
+    edge = cm.EdgeModel(sigma_px=sigma, quantisation_px=q, spacing_px=_number(t, "edge_spacing_px", 0.0, strict=True))
     seed = _integer(t, "seed")
     if not -2 ** 31 <= seed < 2 ** 31:
         raise _bad("seed", f"must fit in 32 bits, got {seed}")
@@ -330,6 +327,13 @@ def setup(table: dict, *, controller_period_s: float, plant_timestep_s: float) -
                                         f"frame_rate_hz {1e9 / frame_ns:g}); e.g. "
                                         f"{', '.join(f'{1e9 / (j * frame_ns):g}' for j in (1, 2, 5, 10))} Hz")
         image_rate = 1e9 / (m * frame_ns)
+    if image_rate > 0 or t["mode"] == "image":
+        # renders need MuJoCo's headless OpenGL, which it picks when first imported: ask for it now, before
+        # anything loads it (cosim.camera.images.require_headless checks it took)
+        import os
+        import sys
+        if "mujoco" not in sys.modules:
+            os.environ.setdefault("MUJOCO_GL", "egl")
     scale = _number(t, "image_scale", 0.0, strict=True)
     if scale > 1:
         raise _bad("image_scale", f"must be in (0, 1], got {scale:g}")
