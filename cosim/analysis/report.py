@@ -158,7 +158,14 @@ def accuracy_phi(scenario: dict, phi_deg: float | None = None) -> tuple[float, s
     angle = float(scenario.get("noise.angle_deg", 0.0) or 0.0)
     if angle > 0 and scenario.get("noise.kind", "none") != "none":
         return math.radians(angle), "the scenario's noise.angle_deg"
+    if _camera(scenario):
+        return math.radians(DEFAULT_PHI_DEG), ("the paper's value; the run measured with a camera (its own accuracy: "
+                                               "cosim camera-study --runs)")
     return math.radians(DEFAULT_PHI_DEG), "the paper's value; the run had no measurement noise"
+
+
+def _camera(scenario: dict) -> bool:
+    return "camera" in scenario or any(str(k).startswith("camera.") for k in scenario)
 
 
 def hidden_modes(u_d: np.ndarray, legs, geometry=DEFAULT_GEOMETRY) -> tuple[list[Mode], bool]:
@@ -256,6 +263,8 @@ def report_markdown(r: RunReport, figures=()) -> str:
     noise = s.get("noise.kind", "none")
     if noise != "none":
         noise += f", {s.get('noise.angle_deg', 0):g} deg"
+    elif _camera(s):
+        noise = f"a camera rig, {s.get('camera.pixel_noise_px', 0.5):g} px of edge noise"
     lines += [f"Legs observed: {format_legs(r.legs)}; lambda = {s.get('lambda', '?')} 1/s; "
               f"trajectory {s.get('trajectory', '?')}; measurement noise: {noise}.", ""]
     if r.time_to_converge_s is not None:
