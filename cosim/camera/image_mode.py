@@ -98,7 +98,8 @@ class ImageCamera(Participant):
                 ins.append(Port(v.name, v.unit or "", v.block.element_description(v.element)))
             elif v.causality == "output":
                 (reals if v.type == "Float64" else ints).append(Port(v.name, v.unit or "",
-                                                                     v.block.element_description(v.element)))
+                                                                     v.block.element_description(v.element),
+                                                                     type=v.type))
         self.inputs = tuple(ins)
         self.outputs = tuple(reals + ints)
         self._index = {p.name: k for k, p in enumerate(self.outputs)}
@@ -157,6 +158,7 @@ class ImageCamera(Participant):
         from cosim.errors import RunError
         cs = self.setup
         out = np.zeros(len(self.outputs))
+        ints = out.view(np.int64)           # the Int32 ports' slots hold int64s (cosim.master.types)
         idx = self._index
         poses = self._poses.reshape(13, 7)
         rods = rods_from_poses(poses, self.l2)
@@ -217,7 +219,7 @@ class ImageCamera(Participant):
                 self._unseen[n] = 0
                 sigma = float(np.median(scatter[n]))
                 self.edge_rms_px.append(sigma)
-                out[idx[f"visible[{i}]"]] = 1
+                ints[idx[f"visible[{i}]"]] = 1
                 out[idx[f"predicted_error[{i}]"]] = sigma * math.sqrt(max(float(np.trace(cov[n])), 0.0))
             else:
                 self._unseen[n] += 1
@@ -232,7 +234,7 @@ class ImageCamera(Participant):
         for c in range(self.max_cameras):
             for i in range(4):
                 for j in range(2):
-                    out[idx[f"rod_status[{c + 1},{i + 1},{j + 1}]"]] = status[c, i, j]
+                    ints[idx[f"rod_status[{c + 1},{i + 1},{j + 1}]"]] = status[c, i, j]
         out[idx["frame_time"]] = frame * cs.frame_period_ns * 1e-9
         self.frames += 1
         return out

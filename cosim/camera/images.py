@@ -189,7 +189,8 @@ class ImageObserver(Observer):
         if t_ns == exposed + self.latency_ns and exposed in self._pending:
             poses = self._pending.pop(exposed)
             lines = np.asarray(row[self._line_cols], dtype=float).reshape(-1, 4, 2, 2, 3)
-            status = np.rint(np.asarray(row[self._status_cols], dtype=float)).astype(int).reshape(-1, 4, 2)
+            # rod_status is an Int32 output: its slots hold int64s (cosim.master.types)
+            status = np.ascontiguousarray(row[self._status_cols], dtype=np.float64).view(np.int64).reshape(-1, 4, 2)
             self._write(t_ns, exposed, poses, lines, status)
         for old in [k for k in self._pending if k < t_ns - self.latency_ns - self.period_ns]:
             del self._pending[old]

@@ -45,7 +45,9 @@ class Camera:
 
     def block(self, name, shape):
         k = self.index[f"{name}[{','.join('1' for _ in shape)}]"]
-        return self.out[k:k + int(np.prod(shape))].reshape(shape).copy()
+        # integer ports' slots hold int64s (cosim.master.types)
+        values = self.out.view(np.int64) if name in ("visible", "rod_status") else self.out
+        return values[k:k + int(np.prod(shape))].reshape(shape).copy()
 
     def value(self, name):
         return float(self.out[self.index[name]])
