@@ -39,14 +39,15 @@ def find_edges(image_grey: np.ndarray, stations: np.ndarray, outward: np.ndarray
                half_width_px: float = SEARCH_HALF_WIDTH_PX, step_px: float = SEARCH_STEP_PX):
     """Sub-pixel edge positions near predicted points of one contour line.
 
-    image_grey (H, W) float; stations (n, 2) px (pixel centres at whole numbers); outward (2,) the unit
-    normal of the line pointing away from the rod. Returns the edge points (n, 2) px and a mask (n,) of
-    the stations where a clear edge was found (dark inside, light outside, inside the image).
+    image_grey (H, W) float; stations (n, 2) px (pixel centres at whole numbers); outward (2,) or (n, 2)
+    the unit normal of the line pointing away from the rod. Returns the edge points (n, 2) px and a mask
+    (n,) of the stations where a clear edge was found (dark inside, light outside, inside the image).
     """
     img = image_grey
     h, w = img.shape
+    outward = np.broadcast_to(outward, stations.shape)
     t = np.arange(-half_width_px, half_width_px + 0.5 * step_px, step_px)
-    q = stations[:, None, :] + t[None, :, None] * outward[None, None, :]
+    q = stations[:, None, :] + t[None, :, None] * outward[:, None, :]
     x, y = q[..., 0], q[..., 1]
     inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
     x0 = np.clip(np.floor(x).astype(int), 0, w - 2)
@@ -64,7 +65,7 @@ def find_edges(image_grey: np.ndarray, stations: np.ndarray, outward: np.ndarray
     ok = inside.all(axis=1) & (k > 0) & (k < len(t) - 1) & (g1 > 0)
     if ok.any():
         ok &= g1 >= MIN_EDGE_FRACTION * g1[ok].max()
-    return stations + offset[:, None] * outward[None, :], ok
+    return stations + offset[:, None] * outward, ok
 
 
 class ImageCamera(Participant):

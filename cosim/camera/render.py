@@ -36,6 +36,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402  (after choosing the GL backend)
 import numpy as np  # noqa: E402
 
+from cosim.camera.image_mode import find_edges  # noqa: E402
 from cosim.errors import InputError, RunError  # noqa: E402
 from cosim.kinematics import DEFAULT_GEOMETRY  # noqa: E402
 from cosim.kinematics import camera as cm  # noqa: E402
@@ -208,7 +209,6 @@ def edge_offsets_px(image: np.ndarray, camera: cm.Camera, B, C, radius_m: float,
     not an edge detector for measurements.
     """
     img = np.asarray(image, dtype=float).mean(axis=-1)
-    h, w = img.shape
     geo = cm.rod_geometry(camera, B, C, radius_m, cm.EdgeModel(end_margin_m=end_margin_m, min_points=2))
     out = np.full((2, samples), np.nan)
     if int(geo.status) != cm.VISIBLE:
@@ -222,25 +222,8 @@ def edge_offsets_px(image: np.ndarray, camera: cm.Camera, B, C, radius_m: float,
         a = geo.lines[j][:2]
         side = np.sign(p @ l_other[:2] + l_other[2])          # where this line lies relative to the other
         normal = a * np.sign(side * (a @ l_other[:2]))[:, None]
-        t = np.arange(-half_width_px, half_width_px + 0.25, 0.25)
-        q = p[:, None, :] + t[None, :, None] * normal[:, None, :]          # (samples, n, 2), outward +
-        x, y = q[..., 0], q[..., 1]
-        inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
-        x0 = np.clip(np.floor(x).astype(int), 0, w - 2)
-        y0 = np.clip(np.floor(y).astype(int), 0, h - 2)
-        fx, fy = x - x0, y - y0
-        prof = ((1 - fx) * (1 - fy) * img[y0, x0] + fx * (1 - fy) * img[y0, x0 + 1]
-                + (1 - fx) * fy * img[y0 + 1, x0] + fx * fy * img[y0 + 1, x0 + 1])
-        grad = np.gradient(prof, t, axis=1)                 # outwards: dark rod -> light background, grad > 0
-        k = np.argmax(grad, axis=1)
-        ok = inside.all(axis=1) & (k > 0) & (k < len(t) - 1)
-        kk = np.clip(k, 1, len(t) - 2)
-        g0, g1, g2 = (np.take_along_axis(grad, (kk + d)[:, None], 1)[:, 0] for d in (-1, 0, 1))
-        denom = g0 - 2 * g1 + g2
-        frac = np.where(np.abs(denom) > 1e-12, 0.5 * (g0 - g2) / denom, 0.0)
-        offset = t[kk] + frac * (t[1] - t[0])
-        strong = g1 > 0.25 * np.nanmax(np.where(ok, g1, np.nan)) if ok.any() else ok
-        out[j] = np.where(ok & strong, offset, np.nan)
+        edges, ok = find_edges(img, p, normal, half_width_px, 0.25)
+        out[j] = np.where(ok, np.einsum("ij,ij->i", edges - p, normal), np.nan)
     return out
 
 

@@ -264,6 +264,30 @@ int cm_rod_geometry(const cm_camera *cam, const double B[3], const double C[3], 
     return v->status = CM_VISIBLE;
 }
 
+/* The squared distance between segments c + s d1 and A + t d2 (s, t in [0, 1]) from their dot products:
+   a = d1.d1, b = d1.d2, cp = d1.(A - c), e = d2.d2, f = d2.(A - c), pp = |A - c|^2 (the clamped closest
+   points, as numpy's occluded() computes them). */
+static double segments_dist2(double a, double b, double cp, double e, double f, double pp)
+{
+    double denom = a * e - b * b, s, t;
+    if (denom > 1e-12 * a * e) {
+        s = (cp * e - b * f) / denom;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    } else {
+        s = 0.0;
+    }
+    t = (b * s - f) / e;
+    if (t < 0) {
+        s = cp / a;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    } else if (t > 1) {
+        s = (b + cp) / a;
+        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
+    }
+    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+    return s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + pp;
+}
+
 int cm_occluded(const double c[3], const double X[3], const cm_capsule *occ, int n_occ, int rod_index)
 {
     /* the closest points of segments [c, X] and [A, B], written as numpy's occluded() does */
@@ -278,24 +302,7 @@ int cm_occluded(const double c[3], const double X[3], const cm_capsule *occ, int
         sub3(occ[k].b, occ[k].a, d2);
         double e = dot3(d2, d2), f = dot3(d2, p2), pp = dot3(p2, p2);
         double cp = dot3(d1, p2), b = dot3(d1, d2);
-        double denom = a * e - b * b, s, t;
-        if (denom > 1e-12 * a * e) {
-            s = (cp * e - b * f) / denom;
-            s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-        } else {
-            s = 0.0;
-        }
-        t = (b * s - f) / e;
-        if (t < 0) {
-            s = cp / a;
-            s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-        } else if (t > 1) {
-            s = (b + cp) / a;
-            s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-        }
-        t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
-        double dist2 = s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + pp;
-        if (dist2 < occ[k].radius_m * occ[k].radius_m)
+        if (segments_dist2(a, b, cp, e, f, pp) < occ[k].radius_m * occ[k].radius_m)
             return 1;
     }
     return 0;
@@ -406,23 +413,7 @@ static void sweep_setup(const double c[3], const double G0[3], const double G1[3
 static double sweep_dist2(const sweep *w, double tau)
 {
     double a = w->A0 + tau * (2.0 * w->A1 + tau * w->A2), cp = w->C0 + tau * w->C1, b = w->D0 + tau * w->D1;
-    double e = w->e, f = w->f, denom = a * e - b * b, s, t;
-    if (denom > 1e-12 * a * e) {
-        s = (cp * e - b * f) / denom;
-        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-    } else {
-        s = 0.0;
-    }
-    t = (b * s - f) / e;
-    if (t < 0) {
-        s = cp / a;
-        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-    } else if (t > 1) {
-        s = (b + cp) / a;
-        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-    }
-    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
-    return s * s * a - 2 * s * t * b + t * t * e - 2 * s * cp + 2 * t * f + w->pp;
+    return segments_dist2(a, b, cp, w->e, w->f, w->pp);
 }
 
 /* fraction along the 3D segment of edge point k: the image fraction s mapped by the Moebius map */
