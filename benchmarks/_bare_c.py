@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import re
 import shutil
@@ -62,31 +61,15 @@ def executable_path() -> Path:
 
 def build(quiet: bool = True) -> Path:
     """The built program's path (built now if it is not in the cache)."""
-    from cosim.models.build import first_error, tool_path
+    from cosim.models.build import cmake_project
     target = executable_path()
     if target.is_file():
         return target
-    path = tool_path()
-    cmake = shutil.which("cmake", path=path)
-    if cmake is None:
-        raise BareCUnavailable("cmake not found")
-    target.parent.mkdir(parents=True, exist_ok=True)
     if not quiet:
         print(f"building the C bare plant into {target.parent} ...", file=sys.stderr)
     library = _library()
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as work:
-        env = {**os.environ, "PATH": path}
-        for cmd in ([cmake, "-S", str(SOURCE_DIR), "-B", work, "-DCMAKE_BUILD_TYPE=Release",
-                     f"-DMUJOCO_LIBRARY={library}", f"-DMUJOCO_INCLUDE={library.parent / 'include'}"],
-                    [cmake, "--build", work, "--config", "Release"]):
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            if r.returncode != 0:
-                raise BareCUnavailable(f"building the C bare plant failed: {first_error(r.stdout + r.stderr)}")
-        built = Path(work) / "bare_plant"
-        if not built.is_file():
-            raise BareCUnavailable("building the C bare plant left no program")
-        os.replace(built, target)       # atomic: a concurrent build writes the same file
-    return target
+    return cmake_project(SOURCE_DIR, target, "bare_plant", "the C bare plant", BareCUnavailable,
+                         (f"-DMUJOCO_LIBRARY={library}", f"-DMUJOCO_INCLUDE={library.parent / 'include'}"))
 
 
 # ------------------------------------------------------------------ the plant FMU's model and state

@@ -241,6 +241,37 @@ def _compile(model, fmi_version: int, tree: Path, cmake_dir: Path, log: Path, ou
         shutil.copy2(lib, bindir / lib.name)
 
 
+def cmake_project(source_dir: Path, target: Path, product: str, what: str, error: type[Exception],
+                  defines: tuple[str, ...] = ()) -> Path:
+    """Configure and build the CMake project ``source_dir`` (Release) and move its file whose name
+    contains ``product`` to ``target``.
+
+    The build runs in a temporary folder beside ``target``, and the move is atomic, because another
+    process (a Dask worker) may be building the same file. ``defines`` are extra ``-D`` options.
+    Raises ``error`` with one line naming ``what`` when cmake is missing, a step fails (the first
+    compiler or CMake error) or nothing was built.
+    """
+    import tempfile
+    path = tool_path()
+    cmake = shutil.which("cmake", path=path)
+    if cmake is None:
+        raise error("cmake not found (the project's dependencies include the cmake package)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as work:
+        env = {**os.environ, "PATH": path}
+        for cmd in ([cmake, "-S", str(source_dir), "-B", work, "-DCMAKE_BUILD_TYPE=Release", *defines],
+                    [cmake, "--build", work, "--config", "Release"]):
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            if r.returncode != 0:
+                raise error(f"building {what} failed: {first_error(r.stdout + r.stderr)}")
+        built = [p for p in Path(work).rglob(f"*{product}*")
+                 if p.is_file() and p.suffix in ("", ".so", ".dylib", ".dll", ".exe")]
+        if not built:
+            raise error(f"building {what} left no {product}")
+        os.replace(built[0], target)
+    return target
+
+
 def first_error(text: str, limit: int = 300) -> str:
     """The first compiler error line, else the first CMake error paragraph, as one line."""
     lines = text.splitlines()

@@ -19,8 +19,6 @@ import ctypes
 import hashlib
 import os
 import platform
-import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -76,31 +74,13 @@ def build(quiet: bool = False) -> Path:
     Raises NativeUnavailable with one line (the first compiler or cmake error)
     when cmake or the compiler is missing or fails.
     """
-    from cosim.models.build import first_error, tool_path
+    from cosim.models.build import cmake_project
     target = library_path()
     if target.is_file():
         return target
-    path = tool_path()
-    cmake = shutil.which("cmake", path=path)
-    if cmake is None:
-        raise NativeUnavailable("cmake not found (the project's dependencies include the cmake package)")
-    target.parent.mkdir(parents=True, exist_ok=True)
     if not quiet:
         print(f"building the compiled engine (once per machine) into {target.parent} ...", file=sys.stderr)
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as work:
-        env = {**os.environ, "PATH": path}
-        steps = [[cmake, "-S", str(SOURCE_DIR), "-B", work, "-DCMAKE_BUILD_TYPE=Release"],
-                 [cmake, "--build", work, "--config", "Release"]]
-        for cmd in steps:
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            if r.returncode != 0:
-                raise NativeUnavailable(f"building the compiled engine failed: {first_error(r.stdout + r.stderr)}")
-        built = [p for p in Path(work).rglob("*cosim_native*") if p.suffix in (".so", ".dylib", ".dll")]
-        if not built:
-            raise NativeUnavailable("building the compiled engine left no library")
-        # atomic: another process may be building the same kernel right now
-        os.replace(built[0], target)
-    return target
+    return cmake_project(SOURCE_DIR, target, "cosim_native", "the compiled engine", NativeUnavailable)
 
 
 def load(quiet: bool = False) -> ctypes.CDLL:
