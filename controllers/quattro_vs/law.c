@@ -54,16 +54,53 @@ typedef struct {
     double s[3];         /* singular values, in column order (not sorted) */
 } svd3;
 
-static void svd3_run(svd3 *d)
+/* Start from the right singular vectors w of a nearby matrix (the last sample's): made orthonormal
+ * again (Gram-Schmidt, so that rounding cannot accumulate over a run), then A replaced by A W. The
+ * sweeps below then rotate the columns of A W, which are almost orthogonal already: one or two sweeps
+ * instead of four to six from the identity. */
+static void svd3_warm_start(svd3 *d, const double w[3][3])
+{
+    double v[3][3];
+    for (int k = 0; k < 3; k++) {
+        memcpy(v[k], w[k], sizeof v[k]);
+        for (int j = 0; j < k; j++) {
+            double c = dot3(v[k], v[j]);
+            for (int a = 0; a < 3; a++)
+                v[k][a] -= c * v[j][a];
+        }
+        double n = sqrt(dot3(v[k], v[k]));
+        if (!(n > 0.5)) {         /* not a rotation any more (it cannot happen from a valid start): go cold */
+            memset(d->v, 0, sizeof d->v);
+            for (int j = 0; j < 3; j++)
+                d->v[j][j] = 1.0;
+            return;
+        }
+        for (int a = 0; a < 3; a++)
+            v[k][a] /= n;
+    }
+    double av[3][MAX_ROWS];
+    for (int k = 0; k < 3; k++)
+        for (int i = 0; i < d->m; i++)
+            av[k][i] = d->a[0][i] * v[k][0] + d->a[1][i] * v[k][1] + d->a[2][i] * v[k][2];
+    memcpy(d->a, av, sizeof av);
+    memcpy(d->v, v, sizeof v);
+}
+
+/* The SVD of the columns in d->a, from the identity (warm NULL) or from a previous V. */
+static void svd3_run(svd3 *d, const double (*warm)[3])
 {
     static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
     /* below m eps the computed inner product is rounding noise: rotating on it
      * would not converge, and the columns are orthogonal to working precision */
     const double tol = (double)d->m * DBL_EPSILON;
 
-    memset(d->v, 0, sizeof d->v);
-    for (int k = 0; k < 3; k++)
-        d->v[k][k] = 1.0;
+    if (warm) {
+        svd3_warm_start(d, warm);
+    } else {
+        memset(d->v, 0, sizeof d->v);
+        for (int k = 0; k < 3; k++)
+            d->v[k][k] = 1.0;
+    }
 
     for (int sweep = 0; sweep < 64; sweep++) {
         bool rotated = false;
@@ -121,7 +158,7 @@ static int index_of_min(const double s[3])
  * best-conditioned directions of d, the third from |x|^2 = l2^2 - m). */
 /* v is not written; it is not const only because C99 cannot pass double[][3] as const double[][3] */
 static int forward_kinematics(const qvs_params *p, const double q[QVS_LEGS], double v[QVS_LEGS][3],
-                              double P[3], char *msg, size_t msg_size)
+                              qvs_warm *warm, double P[3], char *msg, size_t msg_size)
 {
     double D[QVS_LEGS][3], c[3] = {0.0, 0.0, 0.0}, n2[QVS_LEGS], b[QVS_LEGS], m = 0.0;
     svd3 d;
@@ -149,7 +186,11 @@ static int forward_kinematics(const qvs_params *p, const double q[QVS_LEGS], dou
     for (int i = 0; i < QVS_LEGS; i++)
         b[i] = 0.5 * (n2[i] - m);
 
-    svd3_run(&d);
+    svd3_run(&d, warm && warm->valid[0] ? (const double (*)[3])warm->v[0] : NULL);
+    if (warm) {
+        memcpy(warm->v[0], d.v, sizeof d.v);
+        warm->valid[0] = true;
+    }
     int k_min = index_of_min(d.s);
     double x[3] = {0.0, 0.0, 0.0};
     for (int k = 0; k < 3; k++) {
@@ -207,7 +248,7 @@ static int check_finite(const char *name, const double *x, int legs, int n, char
 }
 
 int qvs_law(const qvs_params *p, const double u[QVS_LEGS][3], const double u_d[QVS_LEGS][3],
-            const double q[QVS_LEGS], qvs_result *out, char *msg, size_t msg_size)
+            const double q[QVS_LEGS], qvs_warm *warm, qvs_result *out, char *msg, size_t msg_size)
 {
     int obs[QVS_LEGS], k = 0;
     for (int i = 0; i < QVS_LEGS; i++)
@@ -250,7 +291,7 @@ int qvs_law(const qvs_params *p, const double u[QVS_LEGS][3], const double u_d[Q
         memcpy(ua[obs[n]], u[obs[n]], sizeof ua[0]);
     if (k < QVS_LEGS) {
         double P[3];
-        if (forward_kinematics(p, q, v, P, msg, msg_size) != QVS_STATUS_OK)
+        if (forward_kinematics(p, q, v, warm, P, msg, msg_size) != QVS_STATUS_OK)
             return QVS_STATUS_INVALID;
         for (int i = 0; i < QVS_LEGS; i++) {
             if (p->observe[i])
@@ -297,7 +338,11 @@ int qvs_law(const qvs_params *p, const double u[QVS_LEGS][3], const double u_d[Q
     }
 
     /* tau_p = -lambda N^T+ E, damped least squares (eq. 17 and the twin's docstring) */
-    svd3_run(&d);
+    svd3_run(&d, warm && warm->valid[1] ? (const double (*)[3])warm->v[1] : NULL);
+    if (warm) {
+        memcpy(warm->v[1], d.v, sizeof d.v);
+        warm->valid[1] = true;
+    }
     const double st = p->sigma_threshold, s_min = d.s[index_of_min(d.s)];
     double mu2 = 0.0;
     r.status = QVS_STATUS_OK;

@@ -34,6 +34,15 @@ typedef struct {
     int status;                  /* QVS_STATUS_OK or QVS_STATUS_DAMPED */
 } qvs_result;
 
+/* The right singular vectors of the last sample's two SVDs (the forward kinematics' and N^T's). The
+ * next sample starts its Jacobi sweeps from them: the matrices move little between samples, so the
+ * sweeps start nearly converged. Plain data (an FMU state stays a byte copy); all zero (valid false)
+ * starts from the identity. The result does not depend on it beyond rounding. */
+typedef struct {
+    bool valid[2];
+    double v[2][3][3];
+} qvs_warm;
+
 /* Check the parameters once, before the first sample.
  * Returns QVS_STATUS_OK, or QVS_STATUS_INVALID with a one-line reason in msg. */
 int qvs_check_params(const qvs_params *p, char *msg, size_t msg_size);
@@ -41,9 +50,10 @@ int qvs_check_params(const qvs_params *p, char *msg, size_t msg_size);
 /* One sample of the law.
  *   u, u_d : measured and desired leg directions, [leg][x, y, z] (unit vectors, base frame)
  *   q      : measured actuator angles (rad)
+ *   warm   : where the SVDs start and what they leave for the next sample (NULL: a cold start)
  * Returns the status written to out->status (ok or damped), or
  * QVS_STATUS_INVALID with a one-line reason in msg and *out untouched. */
 int qvs_law(const qvs_params *p, const double u[QVS_LEGS][3], const double u_d[QVS_LEGS][3],
-            const double q[QVS_LEGS], qvs_result *out, char *msg, size_t msg_size);
+            const double q[QVS_LEGS], qvs_warm *warm, qvs_result *out, char *msg, size_t msg_size);
 
 #endif

@@ -122,7 +122,7 @@ static int compute(qvs_sampler *s, const quattro_vs_values *in, int64_t at_ns, c
         return QVS_SAMPLER_OK;
     char reason[256];
     qvs_result r;
-    if (qvs_law(&s->law, (const double (*)[3])in->u, (const double (*)[3])in->u_d, in->q, &r, reason,
+    if (qvs_law(&s->law, (const double (*)[3])in->u, (const double (*)[3])in->u_d, in->q, &s->warm, &r, reason,
                 sizeof reason) == QVS_STATUS_INVALID) {
         /* FMI: after an error the run stops here; the outputs keep the last valid values */
         s->now_ns = at_ns;

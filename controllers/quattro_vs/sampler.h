@@ -45,6 +45,7 @@ typedef struct {
     qvs_output last;
     uint64_t last_version, inputs_version;
     bool has_last;
+    qvs_warm warm;             /* where the next sample's SVDs start */
 } qvs_sampler;
 
 /* Reset the clock to start_time (s) with the given law parameters, sample period and latency (s).

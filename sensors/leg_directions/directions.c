@@ -115,6 +115,8 @@ static fc_status update(fc_instance *x, const char *fn)
         double *out = v->u[i];
         if (v->kind == KIND_NONE || v->angle == 0.0) {
             memcpy(out, u, sizeof u);
+            v->angle_error[i] = 0.0;    /* what atan2(|u x u|, u . u) gives, without its cost */
+            continue;
         } else if (v->kind == KIND_CONSTANT) {
             double (*R)[3] = m->rotation[i];
             for (int a = 0; a < 3; a++)
