@@ -22,9 +22,9 @@ master steps (the steps, then passes 1-3 of the next exchange, whose outputs
 become a row for the observers) and returns after passes 1-2 of the last.
 A segment ends wherever Python has work: an observer's live time, the
 progress callback, and at most every ``MAX_SEGMENT`` steps so that Ctrl-C is
-seen within tens of milliseconds (1000 steps of the Quattro's 0.5 ms plant take
-about 40 ms; each return costs numpy calls per channel, 200 steps cost 5 % more). At a segment's end the block observers get
-its exchanges but the last; then pass 3 of the last exchange; then every
+seen within tens of milliseconds (1000 steps of the Quattro's 0.5 ms plant
+take about 40 ms; each return costs numpy calls per channel). At a segment's
+end the block observers get its exchanges but the last; then pass 3 of the last exchange; then every
 observer sees the last exchange in its turn. A block observer that finds a
 reason to stop (the divergence monitor) names the exchange it stops at, and
 the observers after it see the rows up to that one only, so a run that fails

@@ -88,3 +88,29 @@ def test_resting_at_the_goal_commands_nothing(make, legs):
     out = ctl.outputs()
     assert out.status == 0
     assert np.all(np.abs(out.e) < 1e-15) and np.all(np.abs(out.qdot_cmd) < 1e-13)
+
+
+@pytest.mark.parametrize("path", ["along a line", "unrelated configurations"])
+def test_samples_in_sequence_equal_the_twin(make, path):
+    """Consecutive samples on one instance: each SVD starts from the last sample's singular vectors
+    (docs/controller-fmu.md), from a nearby matrix on a path and from an unrelated one between random
+    configurations; every sample still equals the twin to 1e-12."""
+    period = 0.001
+    for legs in ((1, 2), (1, 3), (1, 2, 3, 4)):
+        ctl = make(observe=legs, sample_period=period, sigma_threshold=1.0)
+        if path == "along a line":
+            P = np.linspace([0.1, 0.04, -0.93], [0.0, -0.3, -0.85], 60)
+            cases = [pose_inputs(p, (0.0, -0.3, -0.85)) for p in P]
+        else:
+            cases = [(u, u_d, q) for u, u_d, q, *_ in random_cases(60, seed=17)]
+        damped = 0
+        for k, (u, u_d, q) in enumerate(cases):
+            ctl.set_inputs(u, u_d, q)
+            out = ctl.outputs()
+            ref = control_law(u, u_d, q, [i + 1 in legs for i in range(4)], 5.0, sigma_threshold=1.0)
+            assert out.status == ref.status, (legs, k)
+            damped += out.status == STATUS_DAMPED
+            for name in ("qdot_cmd", "e", "e_norm", "tau_p", "sigma_min"):
+                assert close(getattr(out, name), getattr(ref, name)), (name, legs, k)
+            ctl.step(k * period, period)
+        assert 0 < damped < len(cases) or path == "along a line"
