@@ -14,14 +14,11 @@ R_ROD = 0.008
 
 
 @pytest.fixture(scope="module")
-def views():
+def views(headless_render):
     P = np.array([0.05, -0.25, -0.85])
     rig = cm.default_rig((640, 480))
-    try:
-        with render.RigRenderer(rig, start=P) as r:
-            return P, rig, [r.render(k) for k in range(len(rig))]
-    except Exception as exc:        # noqa: BLE001 - a machine without working EGL/OSMesa
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    with headless_render.RigRenderer(rig, start=P) as r:
+        return P, rig, [r.render(k) for k in range(len(rig))]
 
 
 def test_the_rendered_rod_edges_lie_on_the_model_contour_lines(views):

@@ -102,7 +102,7 @@ def test_a_run_without_images_never_loads_the_renderer(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def image_log(tmp_path_factory):
+def image_log(tmp_path_factory, headless_render):
     path = tmp_path_factory.mktemp("images") / "img.mcap"
     s = scenario.load(SIM2_CAMERA, ["duration=0.25", "camera.image_rate_hz=20", "camera.latency_s=0.003",
                                     "camera.image_scale=0.25"])
