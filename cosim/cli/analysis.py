@@ -145,6 +145,8 @@ def _camera_study(args) -> int:
         raise InputError(f"--monte-carlo must be a whole number >= 0, got {args.monte_carlo}")
     if args.only_runs and not (args.runs or args.image_check):
         raise InputError("--only-runs needs --runs or --image-check")
+    from cosim.outputs import output_dir
+    output_dir(args.output)      # before minutes of work, not after
     extra = _camera_runs(args) if (args.runs or args.image_check) else None
     if extra is not None and args.only_runs:
         from dataclasses import asdict

@@ -28,10 +28,11 @@ def blocker(tmp_path):
 def verb_args(verb, out, log):
     return {"analyze": ["analyze", str(log), "-o", str(out)], "sweep": ["sweep", str(SWEEP), "-o", str(out)],
             "paper": ["paper", "-o", str(out)], "accuracy-map": ["accuracy-map", "--legs", "1,2", "-o", str(out)],
-            "plant": ["plant", "export", "-o", str(out / "x.xml")]}[verb]
+            "plant": ["plant", "export", "-o", str(out / "x.xml")],
+            "camera-study": ["camera-study", "--runs", "--only-runs", "-o", str(out)]}[verb]
 
 
-@pytest.mark.parametrize("verb", ["analyze", "sweep", "paper", "accuracy-map", "plant"])
+@pytest.mark.parametrize("verb", ["analyze", "sweep", "paper", "accuracy-map", "plant", "camera-study"])
 @pytest.mark.parametrize("where", ["existing file", "under a file", "uncreatable"])
 def test_a_bad_output_directory_is_one_line_before_any_work(verb, where, blocker, log, capsys):
     out = {"existing file": blocker, "under a file": blocker / "sub", "uncreatable": Path("/proc/cosim/out")}[where]
