@@ -245,8 +245,12 @@ class LiveSink(ChannelSink):
         self.start()
         if not self._subscribed(index):
             return False
-        if thin and not self._keep(index, np.array([t_ns], dtype=np.int64))[0]:
-            return False
+        if thin:
+            # _keep's rule for one message, in integers (an array per message costs 30 times more)
+            b = int(t_ns) // self._bin_ns
+            if b == self._last_bin.get(index, -1):
+                return False
+            self._last_bin[index] = b
         self._logs[index][1](data, t_ns, None)
         return True
 

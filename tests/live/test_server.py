@@ -99,3 +99,24 @@ def test_messages_of_varying_size_are_thinned_too():
     finally:
         client.close()
         sink.close()
+
+
+def test_one_message_at_a_time_a_replay_is_thinned_as_the_batches_are():
+    sink = LiveSink("127.0.0.1", 0, rate_hz=100.0)
+    try:
+        a, b = _channel(sink, "/a"), _channel(sink, "/b")
+        sink._subscribed = lambda index: True                 # as with a client on every channel
+        sent = []
+        sink._logs[a] = (sink._logs[a][0], lambda data, t, _: sent.append(t))
+        rng = np.random.default_rng(3)
+        times = np.cumsum(rng.integers(0, 7_000_000, 500))    # irregular, repeated times, bin edges
+        times[100:105] = [10_000_000 * 40 - 1, 10_000_000 * 40, 10_000_000 * 40, 10_000_000 * 40 + 1,
+                          10_000_000 * 41]
+        times = np.maximum.accumulate(times)
+        went = [sink.log(a, b"x", int(t)) for t in times]
+        kept = sink._keep(b, times)
+        assert went == kept.tolist() and sent == times[kept].tolist()
+        assert sink.log(a, b"x", int(times[-1])) is False     # the same interval again: thinned
+        assert sink.log(a, b"x", int(times[-1]), thin=False) is True
+    finally:
+        sink.close()
