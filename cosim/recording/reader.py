@@ -448,7 +448,9 @@ def _decode(parts: list, types: list[str]) -> tuple[np.ndarray, dict]:
                 typed[j] = bits[:, j].view(np.int64).copy()
             elif t == "UInt64":
                 typed[j] = bits[:, j].view(np.uint64).copy()
-        values = bits.copy()
+        # bits is this call's own array (_rows: a new concatenation), and the typed columns are
+        # copies: their bits are overwritten in place by the values as floats
+        values = bits
         for j, column in typed.items():
             values[:, j] = column
         return values, typed
