@@ -253,6 +253,8 @@ class Recorder(Observer):
 
     def sample_block(self, t_ns: np.ndarray, phases: np.ndarray, rows: np.ndarray) -> None:
         """The exchanges at ``t_ns`` (n,) as rows (n, all outputs) of the master's buffer, in time order."""
+        if not len(t_ns):
+            return
         for buf, cols, stride in self._channels:
             n = buf.n
             if stride == 1:
@@ -260,18 +262,21 @@ class Recorder(Observer):
                 buf.values[n:n + m] = rows[:, cols]
                 buf.times[n:n + m] = t_ns
             else:
-                on = np.flatnonzero(phases % stride == 0)
-                m = len(on)
-                # only the channel's columns of the rows it communicates at
-                buf.values[n:n + m] = rows[on, cols] if isinstance(cols, slice) else rows[on[:, None], cols]
+                # the rows it communicates at (phase % stride == 0): every stride-th from the first,
+                # as the phases are consecutive master steps mod the hyperperiod, which every
+                # stride divides (cosim.master.execution); only the channel's columns of them
+                on = slice((-int(phases[0])) % stride, None, stride)
+                values = rows[on, cols]
+                m = len(values)
+                buf.values[n:n + m] = values
                 buf.times[n:n + m] = t_ns[on]
             buf.n = n + m
         if self._scene_stride:
-            ks = np.arange(self._k, self._k + len(t_ns))
-            on = ks % self._scene_stride == 0
-            if on.any():
+            first = (-self._k) % self._scene_stride        # the exchanges k with k % scene stride == 0
+            if first < len(t_ns):
+                on = slice(first, None, self._scene_stride)
                 self._scene_times.extend(t_ns[on].tolist())
-                self._scene_poses.extend(rows[on][:, self._scene_cols].reshape(-1, len(self._scene_cols) // 7, 7))
+                self._scene_poses.extend(rows[on, self._scene_cols].reshape(-1, len(self._scene_cols) // 7, 7))
         self._k += len(t_ns)
         if self._k >= self._next_batch_k:
             self._write_batch(int(t_ns[-1]))

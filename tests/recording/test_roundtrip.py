@@ -207,3 +207,41 @@ def test_channels_of_other_observers_go_out_in_time_order_with_the_signals(tmp_p
     times = [t for _, t, _ in seen]
     assert times == sorted(times)            # one time order in the file, signals and extra channels together
     assert not read_log(path).problems
+
+
+@pytest.mark.parametrize("first_k", [0, 1, 4, 5])
+def test_blocks_of_exchanges_record_what_one_exchange_at_a_time_does(tmp_path, first_k):
+    """sample_block (the compiled engine's blocks, of any length, from any phase) keeps the rows of each
+    channel's own phases, as sample does exchange by exchange."""
+    plant, ctrl = Integrator(step_ns=500_000), Gain(step_ns=1_000_000)
+    slow = Gain(name="slow", step_ns=1_500_000)
+    system = System([plant, ctrl, slow], ["plant.x -> controller.x", "controller.u -> plant.u",
+                                          "plant.x -> slow.x"])
+    H = system.hyperperiod
+    assert H == 6 and sorted(s.stride for s in system.slots.values()) == [1, 2, 3]
+    rng = np.random.default_rng(first_k)
+    n = 400
+    ks = np.arange(first_k, first_k + n)
+    rows = rng.standard_normal((n, len(system.outputs)))
+    logs = {}
+    for how in ("one", "blocks"):
+        path = tmp_path / f"{how}.mcap"
+        rec = Recorder(path, writer="inline", batch_s=0.01)
+        rec.start(system, 0)
+        rec._k = first_k                     # as after first_k exchanges
+        if how == "one":
+            for k, row in zip(ks.tolist(), rows):
+                system.outputs[:] = row
+                rec.sample(k * system.master_step_ns, k % H)
+        else:
+            cuts = np.sort(rng.choice(np.arange(1, n), 30, replace=False))
+            for a, b in zip(np.r_[0, cuts], np.r_[cuts, n]):
+                rec.sample_block(ks[a:b] * system.master_step_ns, ks[a:b] % H, rows[a:b])
+        rec.stop(int(ks[-1] * system.master_step_ns), "completed")
+        logs[how] = read_log(path)
+    for name in ("plant", "controller", "slow"):
+        one, blocks = logs["one"][name], logs["blocks"][name]
+        assert len(one) > 0
+        np.testing.assert_array_equal(one.t_ns, blocks.t_ns)
+        np.testing.assert_array_equal(one.values, blocks.values)
+    assert len(logs["one"]["slow"]) == len(ks[ks % 3 == 0])
