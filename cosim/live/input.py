@@ -136,7 +136,6 @@ class ClientInput:
         self._values = {name: float(t.initial) for name, t in self.tunables.items()}
         #: what was taken in, in order: (t_ns, kind, name, value) with kind "goal" or "parameter"
         self.applied: list = []
-        self.refused: list = []
 
     def poll(self, t_ns: int) -> None:
         items = self.session.receive()
@@ -227,13 +226,8 @@ class ClientInput:
                                       f"t = {t_ns * 1e-9:.6f} s ({t_ns} ns), for its steps from there on")
         self.session.answer(name, self._values[name])
 
-    def value(self, name: str) -> float:
-        """The value in force of a client-settable parameter."""
-        return self._values[name]
-
     # -- the log ----------------------------------------------------------------------------
     def _refuse(self, t_ns: int, kind: str, what: str, client: int, why: str):
-        self.refused.append((t_ns, kind, what, why))
         self._event(t_ns, "warning", f"{kind} {what} from client {client} refused: {why}; the run goes on")
         return None
 
