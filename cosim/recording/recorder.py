@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.errors import InputError, WiringError
+from cosim.errors import InputError
 from cosim.master.compiled import MAX_SEGMENT
 from cosim.master.execution import Observer
 from cosim.recording import schemas
@@ -206,10 +206,6 @@ class Recorder(Observer):
         """Positions in the output buffer of the scene's pose outputs, frame by frame (n_frames * 7)."""
         if self.scene is None:
             return np.zeros(0, dtype=np.intp)
-        frames = self.scene.description.get("frames", [])
-        if len(self.scene.pose_outputs) != 7 * len(frames):
-            raise WiringError(f"the scene has {len(frames)} frames but {len(self.scene.pose_outputs)} pose outputs "
-                              "(7 per frame: x, y, z, qw, qx, qy, qz)")
         return np.array([system.signal(self.scene.participant, name) for name in self.scene.pose_outputs],
                         dtype=np.intp)
 
