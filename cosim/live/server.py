@@ -114,7 +114,8 @@ class LiveSink(ChannelSink):
     ----------
     host, port : where to listen (port 0: any free port; ``info["port"]`` says which)
     rate_hz : float
-        At most this many messages per channel per second of log time (see the module docstring).
+        At most this many messages per channel per second of log time (see the module docstring);
+        a positive finite number, which cosim.live.session.LiveSession checks.
     inbox : multiprocessing Connection (send end), optional
         Where client messages and parameter requests go.
     outbox : multiprocessing Connection (receive end), optional
@@ -128,8 +129,6 @@ class LiveSink(ChannelSink):
         import foxglove
         from foxglove.websocket import Capability
         super().__init__()
-        if not (rate_hz > 0 and np.isfinite(rate_hz)):
-            raise InputError(f"live rate {rate_hz!r} Hz must be a positive number")
         self._bin_ns = max(1, int(round(1e9 / rate_hz)))
         self._last_bin: dict = {}
         self._outbox = outbox
