@@ -415,7 +415,7 @@ def _plant_parameters(given: dict) -> dict:
     out = {}
     for key, value in given.items():
         if key not in PHYSICS:
-            hint = {"start": "use the key start", "timestep": "use the key plant_timestep"}.get(key)
+            hint = {"start": "use the key start"}.get(key)     # plant.timestep is a key: refused below
             raise ScenarioError(f"unknown plant parameter plant.{key}" + (f" ({hint})" if hint else "")
                                 + f"; valid: {', '.join('plant.' + k for k in valid)}")
         default = PHYSICS[key]
@@ -467,9 +467,7 @@ def _position(value, key):
 
 def _number(value, key, valid):
     """A TOML number (int or float, not a boolean or a string) inside ``valid`` (a cosim.ranges.Range)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{key} must be a number, got {value!r}")
-    return valid.check(value, key, error=ScenarioError)
+    return valid.check(value, key, error=ScenarioError)     # its number test: the same message
 
 
 def _duration(value, valid):
