@@ -28,7 +28,6 @@ exchange unless ``--set algorithm=jacobi``.
 from __future__ import annotations
 
 import contextlib
-import copy
 import math
 import os
 import shutil
@@ -81,10 +80,10 @@ def schema(kind: str, version: str = "1.0") -> etree.XMLSchema:
 
 
 def validate(root, kind: str, version: str, where: str) -> None:
-    """Raise a one-line ScenarioError naming the first violation of the schema in ``root``."""
+    """Raise a one-line ScenarioError naming the first violation of the schema in ``root``
+    (a tree, or an element, also one inside a document: lxml validates it as the root, in place)."""
     s = schema(kind, version)
-    doc = etree.ElementTree(root) if isinstance(root, etree._Element) else root
-    if not s.validate(doc):
+    if not s.validate(root):
         e = s.error_log.filter_from_errors()[0]
         message = " ".join(e.message.split())
         for prefix, uri in NS.items():          # {http://ssp-standard.org/...}Connector -> ssd:Connector
@@ -344,7 +343,7 @@ def _binding(binding, base: Path, version: str, where: str, files: list):
         set_el, src = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS), "inline parameter values"
         if set_el is None:
             raise ScenarioError(f"{where}: a parameter binding needs a source .ssv or inline ssv:ParameterSet")
-        validate(copy.deepcopy(set_el), "ssv", _version(set_el, f"{where}: {src}"), f"{where}: {src}")
+        validate(set_el, "ssv", _version(set_el, f"{where}: {src}"), f"{where}: {src}")
     where = f"{where}, {src}"
     mapping = _mapping(binding, base, where, files)
     prefix = binding.get("prefix", "")
@@ -407,7 +406,7 @@ def _mapping(binding, base: Path, where: str, files: list) -> dict:
         root = m.find("ssm:ParameterMapping", NS)
         if root is None:
             raise ScenarioError(f"{where}: a parameter mapping needs a source .ssm or inline ssm:ParameterMapping")
-        validate(copy.deepcopy(root), "ssm", _version(root, where), f"{where}: inline parameter mapping")
+        validate(root, "ssm", _version(root, where), f"{where}: inline parameter mapping")
     out = {}
     for e in root.findall("ssm:MappingEntry", NS):
         out[e.get("source")] = (e.get("target"), _transformation(e, f"{where}: mapping of {e.get('source')!r}"),

@@ -417,3 +417,26 @@ def test_string_and_enumeration_bindings_reach_a_typed_fmu(tmp_path):
     _edit(folder, '<v:Enumeration value="b"/>', '<v:Enumeration value="z"/>')
     with pytest.raises(Exception, match=r"probe.x_enum has no item 'z'; valid: a, b, c"):
         ssp.read(folder / "SystemStructure.ssd")
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    ('<v:Float64 value="2.0"/>', '<v:Float64/>',
+     "component camera: inline parameter values is not a valid SSP 2.0 SSV file: line 22: Element 'ssv:Float64': "
+     "The attribute 'value' is required but missing."),
+    ('<v:ParameterSet version="2.0" name="directions">', '<v:ParameterSet version="2.0" name="directions" colour="red">',
+     "inline parameter values is not a valid SSP 2.0 SSV file: line 20: Element 'ssv:ParameterSet', attribute "
+     "'colour': The attribute 'colour' is not allowed."),
+])
+def test_an_inline_parameter_set_is_validated_against_its_schema_with_the_line(tmp_path, capsys, old, new, fragment):
+    """An inline set is checked in place, inside the SSD: the line is the SSD's."""
+    folder = _handmade(tmp_path / "bad")
+    _edit(folder, old, new)
+    status = main(["run", str(folder), "--no-record"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and fragment in err, err
+    # validated in place, the element is left in its document as it was
+    tree = etree.parse(str(_handmade(tmp_path / "good") / "SystemStructure.ssd"))
+    before = etree.tostring(tree)
+    inline = tree.find(".//{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet")
+    ssp.validate(inline, "ssv", "2.0", "inline")
+    assert etree.tostring(tree) == before and inline.getparent() is not None
