@@ -69,13 +69,13 @@ class ChannelSink:
         self._scene = (fc.SceneUpdateChannel("/scene", context=self._ctx),
                        fc.FrameTransformsChannel("/tf", context=self._ctx), frames,
                        _scene_update(description["shapes"]))
-        self._next_scene_refresh = 0
+        self._refresh = SceneRefresh()
 
     def batch(self, streams: list, scene_times: list, scene_poses: list) -> int:
         """Write packed messages of several channels and scene poses, merged in time order.
 
         ``streams``: (channel index, times int64 (n,), packed bytes, message size), or with size
-        None a list of n messages. Returns the number of messages written.
+        None a list of n messages. Returns the number of messages written (see :func:`batch_count`).
         """
         parts = [np.asarray(t, dtype=np.int64) for _, t, _, _ in streams]
         if scene_times:
@@ -87,28 +87,24 @@ class ChannelSink:
         index = np.concatenate([np.arange(len(p)) for p in parts]).tolist()
         order = np.argsort(times, kind="stable").tolist()
         times = times.tolist()
+        # the /scene updates due with the poses (the last part, in time order)
+        due = [self._refresh.due(t) for t in times[len(times) - len(scene_times):]] if scene_times else []
         logs = [(self._logs[c][1], data, size) for c, _, data, size in streams]
         n_streams = len(logs)
-        written = 0
         for j in order:
             w, i, t = which[j], index[j], times[j]
             if w < n_streams:
                 log, data, size = logs[w]
                 log(data[i] if size is None else data[i * size:(i + 1) * size], t, None)
             else:
-                written += self._scene_message(t, scene_poses[i])
-            written += 1
-        return written
+                self._scene_message(t, scene_poses[i], due[i])
+        return batch_count(streams, scene_times, sum(due))
 
-    def _scene_message(self, t: int, poses) -> int:
+    def _scene_message(self, t: int, poses, refresh: bool) -> None:
         scene_ch, tf_ch, bodies, update = self._scene
-        extra = 0
-        if t >= self._next_scene_refresh:
+        if refresh:
             scene_ch.log(update, log_time=t)
-            self._next_scene_refresh = t + 1_000_000_000
-            extra = 1
         tf_ch.log(_transforms(bodies, poses, t), log_time=t)
-        return extra
 
     def event(self, t_ns: int, level: str, message: str) -> None:
         import foxglove.channels as fc
@@ -118,6 +114,31 @@ class ChannelSink:
         msg = Log(timestamp=Timestamp(t_ns // 1_000_000_000, t_ns % 1_000_000_000),
                   level=getattr(LogLevel, _LEVELS.get(level, "Info")), message=message, name="cosim")
         self._events.log(msg, log_time=t_ns)
+
+
+class SceneRefresh:
+    """When the drawing (/scene) goes out again with a pose (/tf): at the first pose, then at the first
+    pose a second of log time or more after the last time it went out, so that a viewer that seeks
+    still has it. The writer's rule, kept also by a ProcessSink to count those messages."""
+
+    __slots__ = ("next_ns",)
+
+    def __init__(self):
+        self.next_ns = 0
+
+    def due(self, t_ns: int) -> bool:
+        """Whether it goes out with the pose at ``t_ns`` (poses in time order); if so, the next is due a
+        second later."""
+        if t_ns < self.next_ns:
+            return False
+        self.next_ns = t_ns + 1_000_000_000
+        return True
+
+
+def batch_count(streams: list, scene_times: list, refreshes: int) -> int:
+    """The messages a batch adds to the log (``ChannelSink.batch``'s arguments), the one count of both
+    writers: every stream's, one /tf per scene pose, and ``refreshes`` /scene updates (SceneRefresh)."""
+    return sum(len(t) for _, t, _, _ in streams) + len(scene_times) + refreshes
 
 
 class McapSink(ChannelSink):
@@ -259,6 +280,7 @@ class ProcessSink:
         import foxglove.mcap  # noqa: F401
         parent, child = context.Pipe()
         self._conn = parent
+        self._refresh = None               # the writer's /scene updates, counted here (batch)
         self._proc = context.Process(target=_child, args=(child, parent, (path, chunk_size, compression), also),
                                      name="cosim-log-writer", daemon=True)
         self._proc.start()
@@ -294,6 +316,7 @@ class ProcessSink:
 
     def scene(self, bodies) -> None:
         self._send("scene", bodies)
+        self._refresh = SceneRefresh()
 
     def metadata(self, name, record) -> None:
         self._send("metadata", name, record)
@@ -303,7 +326,9 @@ class ProcessSink:
 
     def batch(self, streams, scene_times, scene_poses) -> int:
         self._send("batch", streams, scene_times, scene_poses)
-        return sum(len(t) for _, t, _, _ in streams) + len(scene_times)
+        # the writer's count, without asking it: its /scene rule, on the same times, in the same order
+        refresh = self._refresh
+        return batch_count(streams, scene_times, sum(refresh.due(int(t)) for t in scene_times) if refresh else 0)
 
     def event(self, t_ns, level, message) -> None:
         self._send("event", t_ns, level, message)

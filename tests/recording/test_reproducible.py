@@ -34,3 +34,27 @@ def test_two_runs_with_white_noise_write_the_same_bytes(tmp_path, engine):
     other = scenario.load(SIM2, ["duration=0.3", f"engine='{engine}'", "noise.seed=2"])
     simulation.run(other, output=tmp_path / "seed2.mcap", quiet=True)
     assert sha256(tmp_path / "seed2.mcap") != sha256(paths[0])      # the bytes do follow the noise
+
+
+def test_the_inline_and_the_process_writer_count_the_same_messages_and_write_the_same_bytes(tmp_path, monkeypatch):
+    """The metadata's message count is every message but the events, /scene's updates (each second) included,
+    whichever process writes the log; with it the two writers' logs are the same file."""
+    import cosim.recording.recorder as recorder
+    from cosim.recording import sink
+    s = scenario.load(SIM2, ["duration=1.1"])
+    got = {}
+    for mode in ("inline", "process"):
+        monkeypatch.setattr(recorder, "open_sink", lambda path, size, compression, _, also=None, mode=mode:
+                            sink.open_sink(path, size, compression, mode, also))
+        path = tmp_path / f"{mode}.mcap"
+        simulation.run(s, output=path, quiet=True)
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            result = {m.name: m.metadata for m in reader.iter_metadata()}["result"]
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        counts = {topics[c]: n for c, n in summary.statistics.channel_message_counts.items()}
+        assert counts["/scene"] == 2                                   # at 0 and 1 s
+        assert int(result["messages"]) == summary.statistics.message_count - counts["/events"]
+        got[mode] = (result["messages"], sha256(path))
+    assert got["inline"] == got["process"]
