@@ -114,7 +114,8 @@ class LiveSink(ChannelSink):
     ----------
     host, port : where to listen (port 0: any free port; ``info["port"]`` says which)
     rate_hz : float
-        At most this many messages per channel per second of log time (see the module docstring).
+        At most this many messages per channel per second of log time (see the module docstring);
+        a positive finite number, which cosim.live.session.LiveSession checks.
     inbox : multiprocessing Connection (send end), optional
         Where client messages and parameter requests go.
     outbox : multiprocessing Connection (receive end), optional
@@ -128,8 +129,6 @@ class LiveSink(ChannelSink):
         import foxglove
         from foxglove.websocket import Capability
         super().__init__()
-        if not (rate_hz > 0 and np.isfinite(rate_hz)):
-            raise InputError(f"live rate {rate_hz!r} Hz must be a positive number")
         self._bin_ns = max(1, int(round(1e9 / rate_hz)))
         self._last_bin: dict = {}
         self._outbox = outbox
@@ -245,8 +244,12 @@ class LiveSink(ChannelSink):
         self.start()
         if not self._subscribed(index):
             return False
-        if thin and not self._keep(index, np.array([t_ns], dtype=np.int64))[0]:
-            return False
+        if thin:
+            # _keep's rule for one message, in integers (an array per message costs 30 times more)
+            b = int(t_ns) // self._bin_ns
+            if b == self._last_bin.get(index, -1):
+                return False
+            self._last_bin[index] = b
         self._logs[index][1](data, t_ns, None)
         return True
 
