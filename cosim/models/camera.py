@@ -125,14 +125,14 @@ def _camera_description(text):
 
 
 def _spec() -> ModelSpec:
-    from cosim.models.plant import _build_pose
+    from cosim.models.plant import SPEC as PLANT_SPEC
     from cosim.models.quattro_mjcf import MOVING_BODIES, BodyParams
 
     g, body, edge = DEFAULT_GEOMETRY, BodyParams(), cm.EdgeModel()
     rig = default_cameras()
     n_bodies = len(MOVING_BODIES)
     cams, legs4, dirs = (MAX_CAMERAS,), (N_LEGS,), (N_LEGS, 3)
-    pose0 = _build_pose()
+    pose0 = PLANT_SPEC.block("body_pose").start     # the plant's start values: the robot at BUILD_START
     positions = np.array([c.position_m for c in rig])
     quats = np.array([rotation_quat(c.R_base_cam) for c in rig])
     focal = [c.intrinsics.focal_length_m for c in rig]

@@ -19,7 +19,7 @@ import numpy as np
 
 from cosim.control import law
 from cosim.kinematics import DEFAULT_GEOMETRY, N_LEGS, inverse_kinematics, leg_directions
-from cosim.models.variables import Block, ModelSpec, _c_double
+from cosim.models.variables import Block, ModelSpec, _c_array, _c_double
 
 #: platform position (m) whose kinematics gives the inputs' start values: the conventions'
 #: worked example, also the start of the paper's Simulation 1
@@ -90,17 +90,14 @@ def _spec() -> ModelSpec:
               unit="1/m"),
         Block("observe", "Boolean", "parameter", "fixed", "leg {i} is observed (2 to 4 legs)", observed, legs4),
     )
-
-    def c_array(values):
-        return "{ " + ", ".join(_c_double(v) for v in values) + " }"
     constants = (
         ("QVS_UNIT_TOL", _c_double(law.UNIT_TOL), "cosim/control/law.py"),
         ("QVS_TYPE1_TOL", _c_double(law.TYPE1_TOL), ""),
         ("QVS_STATUS_OK", str(law.STATUS_OK), ""),
         ("QVS_STATUS_DAMPED", str(law.STATUS_DAMPED), ""),
         ("QVS_STATUS_INVALID", str(law.STATUS_INVALID), ""),
-        ("QVS_LEG_COS", c_array(g.e[:, 0]), "cos theta_i of the legs (DEFAULT_GEOMETRY.e)"),
-        ("QVS_LEG_SIN", c_array(g.e[:, 1]), "sin theta_i"),
+        ("QVS_LEG_COS", _c_array(g.e[:, 0]), "cos theta_i of the legs (DEFAULT_GEOMETRY.e)"),
+        ("QVS_LEG_SIN", _c_array(g.e[:, 1]), "sin theta_i"),
     )
     return ModelSpec(
         identifier="quattro_vs", prefix="QVS", name="quattro_vs",

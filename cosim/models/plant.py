@@ -19,13 +19,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from cosim.kinematics import DEFAULT_GEOMETRY, N_LEGS, inverse_kinematics, leg_directions
 from cosim.models import quattro_mjcf as Q
 from cosim.models.quattro_mjcf import mujoco_dir, mujoco_library
-from cosim.models.variables import Block, ModelSpec, _c_double
+from cosim.models.variables import Block, ModelSpec, _c_array, _c_double
 
 _POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
 
@@ -36,15 +35,6 @@ def _pose_description(idx) -> str:
     body, k = Q.MOVING_BODIES[idx[0]], idx[1]
     what = f"{_POSE[k]} (m)" if k < 3 else f"orientation {_POSE[k]}"
     return f"pose of body {body} in the base frame: {what}"
-
-
-def _build_pose():
-    """What the model looks like at BUILD_START: the outputs' start values."""
-    model = Q.build_spec(rod_model="two_rods").compile()     # its rod bodies are the frames reported
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in Q.MOVING_BODIES]
-    return np.concatenate([data.xpos[ids], data.xquat[ids]], axis=1)
 
 
 def _c_strings(names) -> str:
@@ -58,7 +48,6 @@ def _spec() -> ModelSpec:
     u0 = leg_directions(P0, q0, g)
     legs4, dirs = (N_LEGS,), (N_LEGS, 3)
     n_bodies = len(Q.MOVING_BODIES)
-    inputs = ("qdot_cmd",)
     blocks = (
         Block("time", "Float64", "independent", "continuous", "simulation time", unit="s"),
         Block("qdot_cmd", "Float64", "input", "continuous", "commanded rate of motor {i}", 0.0, legs4,
@@ -89,7 +78,7 @@ def _spec() -> ModelSpec:
         Block("drive_offset", "Float64", "output", "continuous",
               "reference angle of drive {i} minus its start angle, at the start of the last physics step",
               0.0, legs4, unit="rad", depends=(), initial="calculated"),
-        Block("body_pose", "Float64", "output", "continuous", _pose_description, _build_pose(), (n_bodies, 7),
+        Block("body_pose", "Float64", "output", "continuous", _pose_description, Q.assembled_poses(P0), (n_bodies, 7),
               depends=(), initial="calculated"),
         Block("gravity_torque", "Float64", "calculatedParameter", "fixed",
               "static torque of drive {i} that holds the robot at the start with no internal force "
@@ -131,18 +120,14 @@ def _spec() -> ModelSpec:
                                                                       "power"][idx[0]]),
               list(ph["eq_solimp"]), (5,)),
     )
-    del inputs
-
-    def c_array(values):
-        return "{ " + ", ".join(_c_double(v) for v in values) + " }"
     n = range(1, N_LEGS + 1)
     constants = (
         ("QMJ_L1", _c_double(g.l1), "proximal arm length (m), cosim.kinematics.DEFAULT_GEOMETRY"),
         ("QMJ_L2", _c_double(g.l2), "rod length (m)"),
         ("QMJ_DR", _c_double(g.r_C - g.r_A), "r_C - r_A (m)"),
         ("QMJ_ROD_HALF_SPACING", _c_double(g.rod_spacing / 2), "half the spacing of a parallelogram's rods (m)"),
-        ("QMJ_LEG_COS", c_array(g.e[:, 0]), "cos theta_i"),
-        ("QMJ_LEG_SIN", c_array(g.e[:, 1]), "sin theta_i"),
+        ("QMJ_LEG_COS", _c_array(g.e[:, 0]), "cos theta_i"),
+        ("QMJ_LEG_SIN", _c_array(g.e[:, 1]), "sin theta_i"),
         ("QMJ_MJCF", _c_strings(Q.MJCF_FILES[name] for name in sorted(Q.ROD_MODELS, key=Q.ROD_MODELS.get)),
          "the models, in resources/, by rod_model"),
         ("QMJ_N_BODIES", str(n_bodies), "bodies with a pose output"),

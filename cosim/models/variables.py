@@ -27,8 +27,9 @@ import math
 import uuid
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from functools import cached_property
 from itertools import product
-from typing import Callable, Iterable
+from typing import Callable
 
 import numpy as np
 
@@ -126,6 +127,11 @@ class Block:
 
     def starts(self) -> list | None:
         """The start value of every element (row-major), typed; None if the block has none."""
+        return None if self._starts is None else list(self._starts)
+
+    @cached_property
+    def _starts(self) -> tuple | None:
+        # worked out once: a description asks for every element's
         if self.start is None:
             return None
         if self.type in ("String", "Binary"):
@@ -133,7 +139,11 @@ class Block:
         else:
             arr = np.broadcast_to(np.asarray(self.start), self.shape or ())
             values = [arr[idx] if self.shape else arr[()] for idx in _indices(self.shape)]
-        return [_typed(self.type, v) for v in values]
+        return tuple(_typed(self.type, v) for v in values)
+
+    def flat_index(self, element: tuple[int, ...]) -> int:
+        """The row-major position of an element (0 for a scalar's ())."""
+        return int(np.ravel_multi_index(element, self.shape)) if self.shape else 0
 
     def initial_attribute(self) -> str | None:
         """FMI ``initial``: given, or "exact" for outputs and parameters that have a start value."""
@@ -191,10 +201,10 @@ class ScalarOrArray:
     @property
     def start(self):
         """This scalar's start value (a list for a whole array), or None."""
-        starts = self.block.starts()
-        if starts is None or self.element is None:
-            return starts
-        return starts[int(np.ravel_multi_index(self.element, self.block.shape)) if self.block.shape else 0]
+        if self.element is None:
+            return self.block.starts()
+        starts = self.block._starts
+        return None if starts is None else starts[self.block.flat_index(self.element)]
 
 
 @dataclass(frozen=True)
@@ -210,12 +220,13 @@ class ModelSpec:
     sources : C files of the model, relative to ``source_dir``
     source_dir : where they are (a directory of the repository)
     log_categories : (name, description) pairs; the first is the error category
-    can_get_set_state : whether the model saves FMU states
+    can_get_set_state : whether the model saves FMU states (the C header's <prefix>_CAN_SAVE_STATE)
     step_size : default experiment step (s)
     enumerations : Enumeration type name -> [(item name, value, description)]
     constants : (macro name, C text, comment) rendered into the C header, for numbers the model's
         C code needs from elsewhere in the project (the geometry, tolerances)
-    checks_own_steps : the model checks doStep's time and step size itself (fmucore.h)
+    checks_own_steps : the model checks doStep's time and step size itself (fmucore.h; the C header's
+        <prefix>_CHECKS_OWN_STEPS)
     """
 
     identifier: str
@@ -355,13 +366,26 @@ def _attributes(v: ScalarOrArray) -> dict:
 
 
 def _start_text(v: ScalarOrArray) -> str | None:
-    starts = v.block.starts()
-    if starts is None or v.block.causality in ("independent",):
+    start = v.start
+    if start is None or v.block.causality in ("independent",):
         return None
     if v.element is None:
-        return " ".join(_text(s) for s in starts)
-    flat = int(np.ravel_multi_index(v.element, v.block.shape)) if v.block.shape else 0
-    return _text(starts[flat])
+        return " ".join(_text(s) for s in start)
+    return _text(start)
+
+
+def _type_attributes(b: Block) -> dict:
+    """The attributes of a variable's type: declaredType, unit, min, max (those it has)."""
+    attrs = {}
+    if b.declared_type:
+        attrs["declaredType"] = b.declared_type
+    if b.unit:
+        attrs["unit"] = b.unit
+    if b.min is not None:
+        attrs["min"] = _text(b.min)
+    if b.max is not None:
+        attrs["max"] = _text(b.max)
+    return attrs
 
 
 def _has_start(v: ScalarOrArray) -> bool:
@@ -426,15 +450,7 @@ def _model_description_2(spec: ModelSpec) -> str:
         if b.type not in FMI2_TYPES:
             raise ValueError(f"{spec.identifier}: {b.name} has type {b.type}, which FMI 2.0 does not have")
         sv = ET.SubElement(mv, "ScalarVariable", _attributes(v))
-        typed = {}
-        if b.declared_type:
-            typed["declaredType"] = b.declared_type
-        if b.unit:
-            typed["unit"] = b.unit
-        if b.min is not None:
-            typed["min"] = _text(b.min)
-        if b.max is not None:
-            typed["max"] = _text(b.max)
+        typed = _type_attributes(b)
         if _has_start(v):
             typed["start"] = _start_text(v)
         ET.SubElement(sv, FMI2_TYPES[b.type], typed)
@@ -471,22 +487,13 @@ def _model_description_3(spec: ModelSpec) -> str:
     variables = spec.variables(3)
     for v in variables:
         b = v.block
-        attrs = _attributes(v)
-        if b.declared_type:
-            attrs["declaredType"] = b.declared_type
-        if b.unit:
-            attrs["unit"] = b.unit
-        if b.min is not None:
-            attrs["min"] = _text(b.min)
-        if b.max is not None:
-            attrs["max"] = _text(b.max)
+        attrs = {**_attributes(v), **_type_attributes(b)}
         start = _start_text(v) if _has_start(v) else None
         if start is not None and b.type not in ("String", "Binary"):
             attrs["start"] = start
         el = ET.SubElement(mv, b.type, attrs)
         if start is not None and b.type in ("String", "Binary"):
-            for s in (b.starts() if v.element is None else [b.starts()[int(np.ravel_multi_index(v.element, b.shape))
-                                                                        if b.shape else 0]]):
+            for s in (v.start if v.element is None else [v.start]):
                 ET.SubElement(el, "Start", value=_text(s))
         if v.element is None:
             if b.dimension is not None:
@@ -531,6 +538,11 @@ def _c_double(x: float) -> str:
         return "HUGE_VAL" if x > 0 else "-HUGE_VAL"
     text = repr(float(x))
     return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _c_array(values) -> str:
+    """A C initializer of doubles: { 1.0, 2.5 }."""
+    return "{ " + ", ".join(_c_double(v) for v in values) + " }"
 
 
 def _c_literal(type_: str, value) -> str:
@@ -592,6 +604,9 @@ def c_header(spec: ModelSpec, fmi_version: int) -> str:
         f'#define {P}_IDENTIFIER "{spec.identifier}"',
         f'#define {P}_TOKEN "{spec.token}"',
         f"#define {P}_FMI_VERSION {fmi_version}",
+        "/* the model's flags of fmucore.h's fc_model, as the description declares them */",
+        f"#define {P}_CAN_SAVE_STATE {_c_literal('Boolean', spec.can_get_set_state)}   /* canGetAndSetFMUState */",
+        f"#define {P}_CHECKS_OWN_STEPS {_c_literal('Boolean', spec.checks_own_steps)}",
         "",
         "/* every variable's storage; arrays are row-major (leg, then x, y, z) */",
         "typedef struct {",
@@ -622,8 +637,7 @@ def c_header(spec: ModelSpec, fmi_version: int) -> str:
             offset = f"offsetof({spec.identifier}_values, {b.field})"
             count = b.count
         else:
-            flat = int(np.ravel_multi_index(v.element, b.shape)) if b.shape else 0
-            offset = f"offsetof({spec.identifier}_values, {b.field}) + {flat} * sizeof({ctype})"
+            offset = f"offsetof({spec.identifier}_values, {b.field}) + {b.flat_index(v.element)} * sizeof({ctype})"
             count = 1
         lines.append(f'    {{"{v.name}", {TYPES[b.type][1]}, {_CAUSALITY[b.causality]}, '
                      f"{_VARIABILITY[b.variability]}, {offset}, {count}}},")
@@ -638,6 +652,3 @@ def c_header(spec: ModelSpec, fmi_version: int) -> str:
     lines += ["#endif", ""]
     return "\n".join(lines)
 
-
-def iter_blocks(spec: ModelSpec, causality: str) -> Iterable[Block]:
-    return (b for b in spec.blocks if b.causality == causality)
