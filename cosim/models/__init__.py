@@ -16,7 +16,7 @@ missing or stale; ``build_fmus`` builds unconditionally.
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Callable
@@ -38,7 +38,6 @@ class Model:
     name: str
     module: str
     inputs: tuple[str, ...] = ()
-    _hooks: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def _module(self):

@@ -19,9 +19,14 @@ from cosim.models.variables import Block, ModelSpec
 TABLE_FILE = "reference.txt"
 
 
-def _spec() -> ModelSpec:
+def _resting():
+    """The resting reference at START_POSE: the position and its leg directions."""
     P0 = np.asarray(START_POSE)
-    u0 = leg_directions(P0, inverse_kinematics(P0))
+    return P0, leg_directions(P0, inverse_kinematics(P0))
+
+
+def _spec() -> ModelSpec:
+    P0, u0 = _resting()
     blocks = (
         Block("time", "Float64", "independent", "continuous", "simulation time", unit="s"),
         Block("u_d", "Float64", "output", "discrete",
@@ -35,6 +40,7 @@ def _spec() -> ModelSpec:
         description=("Desired leg directions and platform position of the Adept Quattro against time, played "
                      "from resources/reference.txt with zero-order hold; a quattro-cosim reference"),
         blocks=blocks, sources=("table.c",), source_dir="references/quattro_reference",
+        # the table is read once and never changes; a saved state would only copy its pointers
         can_get_set_state=False, step_size=0.001)
 
 
@@ -54,6 +60,5 @@ def table_text(times_ns, rows) -> str:
 
 
 def resources() -> dict:
-    P0 = np.asarray(START_POSE)
-    u0 = leg_directions(P0, inverse_kinematics(P0))
+    P0, u0 = _resting()
     return {TABLE_FILE: table_text([0], np.concatenate([u0.reshape(-1), P0])[None, :]).encode()}
