@@ -33,11 +33,6 @@ static const char *mode_name(unsigned mode)
     }
 }
 
-const char *fc_variable_name(const fc_instance *x, unsigned int vr)
-{
-    return (x && vr < x->m->n_variables) ? x->m->variables[vr].name : "an unknown variable";
-}
-
 static const char *category(const fc_instance *x, bool warning)
 {
     const char *const *c = x->m->log_categories;
@@ -111,27 +106,67 @@ static void *element(fc_instance *x, const fc_variable *v, size_t k)
     return (char *)x->values + v->offset + k * storage_size[v->type];
 }
 
+/* a slot's string or bytes replaced by a copy (copied before the old ones are freed); false: out of memory,
+ * the slot unchanged */
+static bool replace_string(char **slot, const char *text)
+{
+    char *copy = malloc(strlen(text) + 1);
+    if (!copy)
+        return false;
+    strcpy(copy, text);
+    free(*slot);
+    *slot = copy;
+    return true;
+}
+
+static bool replace_binary(fc_binary *slot, const unsigned char *data, size_t size)
+{
+    unsigned char *copy = malloc(size ? size : 1);
+    if (!copy)
+        return false;
+    if (size)
+        memcpy(copy, data, size);
+    free(slot->data);
+    slot->data = copy;
+    slot->size = size;
+    return true;
+}
+
+fc_status fc_store_string(fc_instance *x, const char *fn, char **slot, const char *text)
+{
+    if (replace_string(slot, text))
+        return FC_OK;
+    fc_error(x, fn, "out of memory");
+    return FC_ERROR;
+}
+
+fc_status fc_store_binary(fc_instance *x, const char *fn, fc_binary *slot, const unsigned char *data, size_t size)
+{
+    if (replace_binary(slot, data, size))
+        return FC_OK;
+    fc_error(x, fn, "out of memory");
+    return FC_ERROR;
+}
+
 /* Strings and binaries own their bytes: copy the start values in, free them on the way out. */
 static bool own_values(fc_instance *x)
 {
     for (size_t i = 0; i < x->m->n_variables; i++) {
         const fc_variable *v = &x->m->variables[i];
         for (size_t k = 0; k < v->count; k++) {
+            /* the slot holds the start value of the model's table, which is not to be freed */
             if (v->type == FC_STRING) {
                 char **s = element(x, v, k);
                 const char *start = *s ? *s : "";
-                if (!(*s = malloc(strlen(start) + 1)))
+                *s = NULL;
+                if (!replace_string(s, start))
                     return false;
-                strcpy(*s, start);
             } else if (v->type == FC_BINARY) {
                 fc_binary *b = element(x, v, k);
-                const unsigned char *start = b->data;
-                unsigned char *copy = malloc(b->size ? b->size : 1);
-                if (!copy)
+                const fc_binary start = *b;
+                b->data = NULL;
+                if (!replace_binary(b, start.data, start.size))
                     return false;
-                if (b->size)
-                    memcpy(copy, start, b->size);
-                b->data = copy;
             }
         }
     }
@@ -244,6 +279,7 @@ fc_instance *fc_new(int fmi_version, const char *name, const char *token, const 
         return NULL;
     x->m = m;
     x->fmi_version = fmi_version;
+    x->fn = fn;
     snprintf(x->name, sizeof x->name, "%s", name ? name : m->identifier);
     x->log = log;
     x->log_env = log_env;
@@ -335,6 +371,7 @@ fc_status fc_exit_initialization(fc_instance *x, const char *fn)
 {
     if (!x || !allowed(x, fn, FC_MODE_INITIALIZATION))
         return FC_ERROR;
+    x->fn = fn;
     x->time = x->start_time;
     if (x->m->exit_initialization) {
         fc_status rc = x->m->exit_initialization(x);
@@ -360,6 +397,7 @@ fc_status fc_reset(fc_instance *x, const char *fn)
 {
     if (!x)
         return FC_ERROR;
+    x->fn = fn;
     if (x->m->release)
         x->m->release(x);
     free_values(x);
@@ -398,6 +436,7 @@ fc_status fc_do_step(fc_instance *x, const char *fn, double t, double h, fc_step
         }
     }
     result->last_time = t + h;
+    x->fn = fn;
     fc_status rc = x->m->do_step(x, t, h, result);
     if (rc <= FC_WARNING || rc == FC_DISCARD) {
         x->time = result->last_time;
@@ -507,8 +546,7 @@ static fc_status before_read(fc_instance *x, const char *fn)
     return rc;
 }
 
-static void after_set(fc_instance *x, const char *fn, const unsigned int vr[], size_t nvr, bool inputs,
-                      fc_status *rc)
+static void after_set(fc_instance *x, const unsigned int vr[], size_t nvr, bool inputs, fc_status *rc)
 {
     x->changed = true;          /* inputs or parameters: what the outputs are computed from */
     if (inputs) {
@@ -524,33 +562,15 @@ static void after_set(fc_instance *x, const char *fn, const unsigned int vr[], s
                 fc_status r = x->m->tuned(x, vr[i]);
                 if (r > *rc)
                     *rc = r;
-                x->changed = true;
             }
         }
-    (void)fn;
 }
 
-/* Remember a get that needed no conversion as runs of storage (fc_get_plan), when it has no
- * independent variable (its value is not stored) and few enough runs. */
-static void make_plan(fc_instance *x, const unsigned int vr[], size_t nvr, size_t nvalues, unsigned types,
-                      size_t elem, bool outputs)
+/* A get as runs of storage, remembered when it needed no conversion (fc_get_plan). */
+static void store_plan(fc_instance *x, const unsigned int vr[], size_t nvr, size_t nvalues, unsigned types,
+                       size_t elem, bool outputs, size_t n_runs, const size_t offset[], const size_t size[])
 {
     fc_get_plan *plan = &x->get_plans[x->next_plan];
-    const fc_variable *vars = x->m->variables;
-    size_t n_runs = 0, offset[FC_PLAN_RUNS], size[FC_PLAN_RUNS];
-    for (size_t i = 0; i < nvr; i++) {
-        const fc_variable *v = &vars[vr[i]];
-        if (v->causality == FC_INDEPENDENT)
-            return;
-        if (n_runs && v->offset == offset[n_runs - 1] + size[n_runs - 1]) {
-            size[n_runs - 1] += elem * v->count;
-            continue;
-        }
-        if (n_runs == FC_PLAN_RUNS)
-            return;
-        offset[n_runs] = v->offset, size[n_runs] = elem * v->count;
-        n_runs++;
-    }
     unsigned int *copy = realloc(plan->vr, (nvr ? nvr : 1) * sizeof *copy);
     if (!copy)
         return;
@@ -563,14 +583,16 @@ static void make_plan(fc_instance *x, const unsigned int vr[], size_t nvr, size_
     x->next_plan = (x->next_plan + 1) % FC_PLANS;
 }
 
-/* Reading is the hot path of a co-simulation (a plant's 150 outputs at every physics step): one pass checks
- * the references and counts, the messages are worked out only when a check fails, and a variable's
- * elements are copied in one block. */
+/* Reading is the hot path of a co-simulation (a plant's 150 outputs at every physics step): the references
+ * read before are copied by their plan, without checks; otherwise one pass checks the references and counts
+ * (the messages are worked out only when a check fails), and variables stored one after the other are
+ * copied as one run. */
 fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t nvr, void *values, size_t nvalues,
                  unsigned types, size_t elem, fc_convert_fn *convert)
 {
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
+    x->fn = fn;
     for (int k = 0; k < FC_PLANS && !convert; k++) {
         const fc_get_plan *plan = &x->get_plans[k];
         if (!(plan->vr && nvr == plan->nvr && nvalues == plan->nvalues && elem == plan->elem
@@ -585,48 +607,44 @@ fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t
         }
         return rc;
     }
-    const fc_variable *vars = x->m->variables;
-    const size_t n_vars = x->m->n_variables;
-    size_t count = 0;
-    bool outputs = false;
-    for (size_t i = 0; i < nvr; i++) {
-        const unsigned int r = vr[i];
-        if (r >= n_vars || !(types & FC_BIT(vars[r].type))) {
-            find(x, fn, r, types);      /* says which and why */
-            return FC_ERROR;
-        }
-        const fc_causality c = vars[r].causality;
-        outputs |= c == FC_OUTPUT || c == FC_CALCULATED_PARAMETER || c == FC_LOCAL;
-        count += vars[r].count;
-    }
-    if (count != nvalues) {
-        fc_error(x, fn, "nValues = %zu but the %zu variables asked for have %zu values", nvalues, nvr, count);
+    bool outputs, unused;
+    if (!check_all(x, fn, vr, nvr, nvalues, types, false, &outputs, &unused))
         return FC_ERROR;
-    }
     fc_status rc = outputs ? before_read(x, fn) : FC_OK;
+    const fc_variable *vars = x->m->variables;
     char *out = values;
     const char *base = x->values;
     /* without a conversion, variables stored one after the other (the elements of a block, asked
-     * for in order: the common case) are copied as one run */
-    size_t run_from = 0, run_size = 0;
+     * for in order: the common case) are copied as one run; the runs become the plan, unless the get
+     * reads the independent variable (its value is not stored) or has more runs than a plan holds */
+    size_t run_from = 0, run_size = 0, n_runs = 0, plan_offset[FC_PLAN_RUNS], plan_size[FC_PLAN_RUNS];
+    bool plannable = !convert;
+#define FLUSH_RUN()                                                                                            \
+    do {                                                                                                       \
+        memcpy(out, base + run_from, run_size);                                                                \
+        out += run_size;                                                                                       \
+        if (plannable && n_runs == FC_PLAN_RUNS)                                                               \
+            plannable = false;                                                                                 \
+        else if (plannable)                                                                                    \
+            plan_offset[n_runs] = run_from, plan_size[n_runs++] = run_size;                                    \
+    } while (0)
     for (size_t i = 0; i < nvr; i++) {
         const fc_variable *v = &vars[vr[i]];
         const bool time = v->causality == FC_INDEPENDENT && v->type == FC_FLOAT64;
+        if (v->causality == FC_INDEPENDENT)
+            plannable = false;
         if (!convert && !time) {
             if (run_size && v->offset == run_from + run_size) {
                 run_size += elem * v->count;
                 continue;
             }
-            if (run_size) {
-                memcpy(out, base + run_from, run_size);
-                out += run_size;
-            }
+            if (run_size)
+                FLUSH_RUN();
             run_from = v->offset, run_size = elem * v->count;
             continue;
         }
         if (run_size) {
-            memcpy(out, base + run_from, run_size);
-            out += run_size;
+            FLUSH_RUN();
             run_size = 0;
         }
         if (time) {
@@ -642,9 +660,10 @@ fc_status fc_get(fc_instance *x, const char *fn, const unsigned int vr[], size_t
         }
     }
     if (run_size)
-        memcpy(out, base + run_from, run_size);
-    if (!convert)
-        make_plan(x, vr, nvr, nvalues, types, elem, outputs);
+        FLUSH_RUN();
+#undef FLUSH_RUN
+    if (plannable)
+        store_plan(x, vr, nvr, nvalues, types, elem, outputs, n_runs, plan_offset, plan_size);
     return rc;
 }
 
@@ -654,6 +673,7 @@ fc_status fc_set(fc_instance *x, const char *fn, const unsigned int vr[], size_t
     bool unused, inputs = true;
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
+    x->fn = fn;
     /* the hot path: inputs of the right type in a mode that takes them, counted in one pass; anything
      * else (parameters, or a check that fails and needs its message) goes through check_all */
     const fc_variable *vars = x->m->variables;
@@ -693,7 +713,7 @@ fc_status fc_set(fc_instance *x, const char *fn, const unsigned int vr[], size_t
     if (run_size)
         memcpy(base + run_to, in, run_size);
     fc_status rc = FC_OK;
-    after_set(x, fn, vr, nvr, inputs, &rc);
+    after_set(x, vr, nvr, inputs, &rc);
     return rc;
 }
 
@@ -703,6 +723,7 @@ fc_status fc_get_strings(fc_instance *x, const char *fn, const unsigned int vr[]
     bool outputs, unused;
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
+    x->fn = fn;
     if (!check_all(x, fn, vr, nvr, nvalues, FC_BIT(FC_STRING), false, &outputs, &unused))
         return FC_ERROR;
     fc_status rc = outputs ? before_read(x, fn) : FC_OK;
@@ -721,6 +742,7 @@ fc_status fc_set_strings(fc_instance *x, const char *fn, const unsigned int vr[]
     bool unused, inputs;
     if (!x || !arrays_ok(x, fn, vr, values, nvr))
         return FC_ERROR;
+    x->fn = fn;
     if (!check_all(x, fn, vr, nvr, nvalues, FC_BIT(FC_STRING), true, &unused, &inputs))
         return FC_ERROR;
     for (size_t i = 0; i < nvalues; i++)
@@ -731,20 +753,12 @@ fc_status fc_set_strings(fc_instance *x, const char *fn, const unsigned int vr[]
     size_t n = 0;
     for (size_t i = 0; i < nvr; i++) {
         const fc_variable *v = &x->m->variables[vr[i]];
-        for (size_t k = 0; k < v->count; k++, n++) {
-            char *copy = malloc(strlen(values[n]) + 1);
-            if (!copy) {
-                fc_error(x, fn, "out of memory");
+        for (size_t k = 0; k < v->count; k++, n++)
+            if (fc_store_string(x, fn, element(x, v, k), values[n]) != FC_OK)
                 return FC_ERROR;
-            }
-            strcpy(copy, values[n]);
-            char **s = element(x, v, k);
-            free(*s);
-            *s = copy;
-        }
     }
     fc_status rc = FC_OK;
-    after_set(x, fn, vr, nvr, inputs, &rc);
+    after_set(x, vr, nvr, inputs, &rc);
     return rc;
 }
 
@@ -754,6 +768,7 @@ fc_status fc_get_binaries(fc_instance *x, const char *fn, const unsigned int vr[
     bool outputs, unused;
     if (!x || !arrays_ok(x, fn, vr, values, nvr) || !arrays_ok(x, fn, vr, sizes, nvr))
         return FC_ERROR;
+    x->fn = fn;
     if (!check_all(x, fn, vr, nvr, nvalues, FC_BIT(FC_BINARY), false, &outputs, &unused))
         return FC_ERROR;
     fc_status rc = outputs ? before_read(x, fn) : FC_OK;
@@ -775,6 +790,7 @@ fc_status fc_set_binaries(fc_instance *x, const char *fn, const unsigned int vr[
     bool unused, inputs;
     if (!x || !arrays_ok(x, fn, vr, values, nvr) || !arrays_ok(x, fn, vr, sizes, nvr))
         return FC_ERROR;
+    x->fn = fn;
     if (!check_all(x, fn, vr, nvr, nvalues, FC_BIT(FC_BINARY), true, &unused, &inputs))
         return FC_ERROR;
     for (size_t i = 0; i < nvalues; i++)
@@ -785,22 +801,12 @@ fc_status fc_set_binaries(fc_instance *x, const char *fn, const unsigned int vr[
     size_t n = 0;
     for (size_t i = 0; i < nvr; i++) {
         const fc_variable *v = &x->m->variables[vr[i]];
-        for (size_t k = 0; k < v->count; k++, n++) {
-            unsigned char *copy = malloc(sizes[n] ? sizes[n] : 1);
-            if (!copy) {
-                fc_error(x, fn, "out of memory");
+        for (size_t k = 0; k < v->count; k++, n++)
+            if (fc_store_binary(x, fn, element(x, v, k), values[n], sizes[n]) != FC_OK)
                 return FC_ERROR;
-            }
-            if (sizes[n])
-                memcpy(copy, values[n], sizes[n]);
-            fc_binary *b = element(x, v, k);
-            free(b->data);
-            b->data = copy;
-            b->size = sizes[n];
-        }
     }
     fc_status rc = FC_OK;
-    after_set(x, fn, vr, nvr, inputs, &rc);
+    after_set(x, vr, nvr, inputs, &rc);
     return rc;
 }
 
@@ -851,6 +857,7 @@ fc_status fc_get_state(fc_instance *x, const char *fn, void **state)
 {
     if (!x || !states_supported(x, fn))
         return FC_ERROR;
+    x->fn = fn;
     if (!state) {
         fc_error(x, fn, "the FMU state pointer is NULL");
         return FC_ERROR;
@@ -929,6 +936,7 @@ fc_status fc_set_state(fc_instance *x, const char *fn, const void *state)
 {
     if (!x || !states_supported(x, fn))
         return FC_ERROR;
+    x->fn = fn;
     if (!state) {
         fc_error(x, fn, "the FMU state is NULL");
         return FC_ERROR;

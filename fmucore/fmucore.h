@@ -102,6 +102,7 @@ typedef struct {
     bool can_save_state;                     /* FMU states: values and private state; see save/load */
     bool checks_own_steps;                   /* do_step checks t and h itself (else the core does) */
 
+    /* x->fn names the FMI function each of these serves (fmi2Instantiate, fmi3DoStep, ...). */
     /* After instantiation (start values loaded, x->resources set): acquire what the model needs. */
     fc_status (*instantiate)(fc_instance *x);
     /* fmiExitInitializationMode: parameters are final; validate them and set the model up. */
@@ -132,6 +133,8 @@ struct fc_instance {
     const fc_model *m;
     fc_mode mode;
     int fmi_version;             /* 2 or 3 */
+    const char *fn;              /* the FMI function the core is serving (fmi2DoStep, ...): set before every
+                                  * call of a model's function, for its messages */
     double start_time, time;     /* s: the start, and the communication point reached */
     bool changed;                /* inputs set or a step taken since the last update() */
     bool inputs_set;             /* inputs were set before Step Mode */
@@ -147,15 +150,15 @@ struct fc_instance {
     unsigned next_plan;      /* the one a new plan replaces */
 };
 
-/* Values of variable vr as its C type (no check: vr and type are the model's own). */
-#define FC_VALUE(x, type, vr) ((type *)((char *)(x)->values + (x)->m->variables[(vr)].offset))
-
 /* messages, printf-like; the category is the model's first (errors) */
 void fc_error(fc_instance *x, const char *fn, const char *fmt, ...);
 void fc_warning(fc_instance *x, const char *fn, const char *fmt, ...);
 /* End the instance's usefulness: Step Mode becomes the error state (reset or restore a state to leave it). */
 void fc_fail(fc_instance *x);
-const char *fc_variable_name(const fc_instance *x, unsigned int vr);
+/* A String or Binary value the model writes (an output): the slot takes a copy, its old bytes are freed.
+ * FC_ERROR (logged) when out of memory, the slot unchanged. */
+fc_status fc_store_string(fc_instance *x, const char *fn, char **slot, const char *text);
+fc_status fc_store_binary(fc_instance *x, const char *fn, fc_binary *slot, const unsigned char *data, size_t size);
 
 /* life cycle (the wrappers' calls) */
 fc_instance *fc_new(int fmi_version, const char *name, const char *token, const char *resources_uri,

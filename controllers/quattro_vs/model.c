@@ -54,7 +54,7 @@ static fc_status exit_initialization(fc_instance *x)
             != QVS_SAMPLER_OK) {
         s->visible.status = QVS_STATUS_INVALID;
         show(x);
-        fc_error(x, "fmiExitInitializationMode", "%s", reason);
+        fc_error(x, x->fn, "%s", reason);
         return FC_ERROR;
     }
     if (x->inputs_set)   /* set before Step Mode: they are the inputs of the start time */
@@ -97,7 +97,7 @@ static fc_status tuned(fc_instance *x, unsigned int vr)
     p.lambda = v->lambda_;
     if (qvs_check_params(&p, reason, sizeof reason) != QVS_STATUS_OK) {
         v->lambda_ = s->law.lambda;   /* refused: the gain in force stays, and is what a read shows */
-        fc_error(x, x->fmi_version == 2 ? "fmi2SetReal" : "fmi3SetFloat64", "%s", reason);
+        fc_error(x, x->fn, "%s", reason);
         return FC_ERROR;
     }
     s->law = p;
@@ -116,7 +116,7 @@ static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *res
         return FC_OK;
     if (rc == QVS_SAMPLER_FAILED)
         fc_fail(x);
-    fc_error(x, x->fmi_version == 2 ? "fmi2DoStep" : "fmi3DoStep", "%s", reason);
+    fc_error(x, x->fn, "%s", reason);
     return FC_ERROR;
 }
 
@@ -128,9 +128,9 @@ const fc_model FC_MODEL = {
     .values_size = sizeof(quattro_vs_values),
     .start_values = &QVS_START,
     .log_categories = QVS_LOG_CATEGORIES,
+    .can_save_state = QVS_CAN_SAVE_STATE,
+    .checks_own_steps = QVS_CHECKS_OWN_STEPS,
     .private_size = sizeof(controller),
-    .can_save_state = true,
-    .checks_own_steps = true,
     .exit_initialization = exit_initialization,
     .inputs_changed = inputs_changed,
     .update = update,

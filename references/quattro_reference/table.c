@@ -38,7 +38,7 @@ typedef struct {
 
 static fc_status read_table(fc_instance *x)
 {
-    const char *fn = "fmiInstantiate";
+    const char *fn = x->fn;   /* fmiInstantiate or fmiReset */
     table *tb = SELF(x);
     if (!x->resources[0]) {
         fc_error(x, fn, "no resource location given: the FMU needs resources/" FILE_NAME);
@@ -162,9 +162,9 @@ const fc_model FC_MODEL = {
     .values_size = sizeof(quattro_reference_values),
     .start_values = &QRF_START,
     .log_categories = QRF_LOG_CATEGORIES,
+    .can_save_state = QRF_CAN_SAVE_STATE,
+    .checks_own_steps = QRF_CHECKS_OWN_STEPS,
     .private_size = sizeof(table),
-    /* the table is read once and never changes; a saved state would only copy its pointers */
-    .can_save_state = false,
     .instantiate = read_table,
     .update = update,
     .do_step = do_step,

@@ -67,7 +67,7 @@ static fc_status exit_initialization(fc_instance *x)
 {
     const leg_directions_values *v = VALUES(x);
     measurement *m = SELF(x);
-    const char *fn = "fmiExitInitializationMode";
+    const char *fn = x->fn;
     if (v->kind < KIND_NONE || v->kind > KIND_CONSTANT) {
         fc_error(x, fn, "parameter kind = %d must be 0 (none), 1 (white) or 2 (constant)", (int)v->kind);
         return FC_ERROR;
@@ -160,8 +160,9 @@ const fc_model FC_MODEL = {
     .values_size = sizeof(leg_directions_values),
     .start_values = &LGD_START,
     .log_categories = LGD_LOG_CATEGORIES,
+    .can_save_state = LGD_CAN_SAVE_STATE,
+    .checks_own_steps = LGD_CHECKS_OWN_STEPS,
     .private_size = sizeof(measurement),
-    .can_save_state = true,
     .exit_initialization = exit_initialization,
     .update = update,
     .do_step = do_step,

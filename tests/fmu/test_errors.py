@@ -227,3 +227,16 @@ def test_wrong_instantiation_token_is_refused(unzipped, version):
             fmu.instantiate(logMessage=lambda env, status, cat, msg: messages.append(msg.decode()))
         assert "does not match this binary" in messages[-1]
     fmu.freeLibrary()
+
+
+def test_messages_name_the_fmi_function_the_model_serves(make, version):
+    """The model's messages begin with the FMI function of the call (fmucore's x->fn), not a made-up name."""
+    ctl = make(initialize=False)
+    fails(ctl.initialize, latency=1e-3)
+    assert ctl.errors()[-1].startswith(f"fmi{version}ExitInitializationMode: "), ctl.errors()[-1]
+    ctl = make(observe=(1, 3), **{"lambda": 5.0})
+    fails(ctl.set_real, [variable("lambda").value_reference], [-1.0])
+    assert ctl.errors()[-1].startswith("fmi2SetReal: " if version == 2 else "fmi3SetFloat64: "), ctl.errors()[-1]
+    ctl.set_inputs(*valid_inputs())
+    fails(ctl.step, 0.0, 0.5e-3)
+    assert ctl.errors()[-1].startswith(f"fmi{version}DoStep: "), ctl.errors()[-1]

@@ -27,42 +27,10 @@ static int64_t step_count(const fc_instance *x)
     return (int64_t)llround(x->time * 1000.0);
 }
 
-#ifdef PRB_VR_Y_STR
-static fc_status copy_string(fc_instance *x, const char *fn, char **slot, const char *text)
-{
-    char *copy = malloc(strlen(text) + 1);
-    if (!copy) {
-        fc_error(x, fn, "out of memory");
-        return FC_ERROR;
-    }
-    strcpy(copy, text);
-    free(*slot);
-    *slot = copy;
-    return FC_OK;
-}
-#endif
-
-#ifdef PRB_VR_Y_BIN
-static fc_status copy_binary(fc_instance *x, const char *fn, fc_binary *slot, const unsigned char *data, size_t size)
-{
-    unsigned char *copy = malloc(size ? size : 1);
-    if (!copy) {
-        fc_error(x, fn, "out of memory");
-        return FC_ERROR;
-    }
-    if (size)
-        memcpy(copy, data, size);
-    free(slot->data);
-    slot->data = copy;
-    slot->size = size;
-    return FC_OK;
-}
-#endif
-
 static fc_status exit_initialization(fc_instance *x)
 {
     const probe_values *v = VALUES(x);
-    const char *fn = "fmiExitInitializationMode";
+    const char *fn = x->fn;
     if (!(isfinite(v->stop_at) && v->stop_at >= 0.0 && isfinite(v->early_at) && v->early_at >= 0.0)) {
         fc_error(x, fn, "stop_at = %g s and early_at = %g s must be 0 or positive", v->stop_at, v->early_at);
         return FC_ERROR;
@@ -96,7 +64,7 @@ static fc_status update(fc_instance *x, const char *fn)
 #ifdef PRB_VR_Y_STR
     char text[32];
     snprintf(text, sizeof text, "step %lld", (long long)k);
-    if (copy_string(x, fn, &v->y_str, text) != FC_OK)
+    if (fc_store_string(x, fn, &v->y_str, text) != FC_OK)
         return FC_ERROR;
 #endif
     for (int j = 0; j < 3; j++)
@@ -111,14 +79,14 @@ static fc_status update(fc_instance *x, const char *fn)
     v->e_bool = v->x_bool, v->e_enum = v->x_enum;
     memcpy(v->e_arr, v->x_arr, sizeof v->e_arr);
 #ifdef PRB_VR_Y_STR
-    if (copy_string(x, fn, &v->e_str, v->x_str ? v->x_str : "") != FC_OK)
+    if (fc_store_string(x, fn, &v->e_str, v->x_str ? v->x_str : "") != FC_OK)
         return FC_ERROR;
 #endif
 #ifdef PRB_VR_Y_BIN
     /* Binary exists in FMI 3 only: in an FMI 2 build its storage is not the core's to free */
     const unsigned char bin[4] = {(unsigned char)(k & 255), 0, 255, (unsigned char)((k >> 8) & 255)};
-    if (copy_binary(x, fn, &v->y_bin, bin, sizeof bin) != FC_OK
-        || copy_binary(x, fn, &v->e_bin, v->x_bin.data, v->x_bin.size) != FC_OK)
+    if (fc_store_binary(x, fn, &v->y_bin, bin, sizeof bin) != FC_OK
+        || fc_store_binary(x, fn, &v->e_bin, v->x_bin.data, v->x_bin.size) != FC_OK)
         return FC_ERROR;
 #endif
     return FC_OK;
@@ -146,6 +114,8 @@ const fc_model FC_MODEL = {
     .values_size = sizeof(probe_values),
     .start_values = &PRB_START,
     .log_categories = PRB_LOG_CATEGORIES,
+    .can_save_state = PRB_CAN_SAVE_STATE,
+    .checks_own_steps = PRB_CHECKS_OWN_STEPS,
     .exit_initialization = exit_initialization,
     .update = update,
     .do_step = do_step,
