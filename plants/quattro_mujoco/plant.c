@@ -34,6 +34,14 @@
 #define LEGS QMJ_LEGS
 #define RODS (2 * QMJ_LEGS)
 
+/* the run: its own numbers, plain data (an FMU state copies it whole, with MuJoCo's integration state) */
+typedef struct {
+    long long t_ns, step_ns, resync_ns, next_resync_ns;
+    double q0[LEGS];             /* IK(start): the drives' references are act + q0 */
+    qmj_reference ref;
+    double rate[LEGS], offset[LEGS];   /* what the drives followed over the last physics step */
+} plant_run;
+
 typedef struct {
     mjModel *m;
     mjData *d;
@@ -46,12 +54,10 @@ typedef struct {
      * rods stand for two tubes at -+(w/2) y_i; everything else is its body) */
     int frame_body[QMJ_N_BODIES];
     double frame_shift[QMJ_N_BODIES][3];
-    /* the run */
-    long long t_ns, step_ns, resync_ns, next_resync_ns;
-    double q0[LEGS];             /* IK(start): the drives' references are act + q0 */
-    qmj_reference ref;
-    double rate[LEGS], offset[LEGS];   /* what the drives followed over the last physics step */
-    int fresh;                   /* mj_step1 has run on the current state */
+    plant_run run;
+    /* setup() ran, in Initialization Mode, on the variables as they are now (unless x->changed): leaving it
+     * need not run it again */
+    int set_up;
 } plant;
 
 #define VALUES(x) ((quattro_mujoco_values *)(x)->values)
@@ -196,7 +202,7 @@ static fc_status load(fc_instance *x, const char *fn, int rod_model)
 
 static fc_status instantiate(fc_instance *x)
 {
-    const char *fn = x->fmi_version == 2 ? "fmi2Instantiate" : "fmi3InstantiateCoSimulation";
+    const char *fn = x->fn;   /* fmiInstantiate or fmiReset */
     SELF(x)->loaded = -1;
     if (mj_version() != mjVERSION_HEADER) {
         fc_error(x, fn, "the MuJoCo library loaded in this process is version %d, this FMU was built with "
@@ -289,7 +295,7 @@ static void apply_parameters(fc_instance *x)
     for (int i = 0; i < LEGS; i++) {
         int a = p->act_int[i], b = p->act_vel[i], j = p->hinge[i];
         m->actuator_gainprm[mjNGAIN * a] = v->servo_ki;
-        m->actuator_biasprm[mjNBIAS * a] = v->servo_ki * p->q0[i] + v->gravity_torque[i];
+        m->actuator_biasprm[mjNBIAS * a] = v->servo_ki * p->run.q0[i] + v->gravity_torque[i];
         m->actuator_biasprm[mjNBIAS * a + 1] = -v->servo_ki;
         m->actuator_gainprm[mjNGAIN * b] = v->servo_setpoint_weight * v->servo_kv;
         m->actuator_biasprm[mjNBIAS * b + 1] = 0.0;
@@ -471,34 +477,35 @@ static int check_warnings(fc_instance *x, const char *fn, const char *when)
 /* -------------------------------------------------------------------------- life cycle */
 
 /* The run from the parameters: checked, written into the model, the robot assembled at `start` with its
- * feed-forward. At fmiExitInitializationMode, and when outputs are read in Initialization Mode (they are
- * calculated from the parameters set so far). */
+ * feed-forward. When outputs are read in Initialization Mode (they are calculated from the parameters set
+ * so far), and at fmiExitInitializationMode unless that set-up is still the variables'. */
 static fc_status setup(fc_instance *x, const char *fn)
 {
     quattro_mujoco_values *v = VALUES(x);
     plant *p = SELF(x);
+    p->set_up = 0;
     if (check_parameters(x, fn) != 0)
         return FC_ERROR;
     if (load(x, fn, (int)v->rod_model) != FC_OK)
         return FC_ERROR;
     double u[3], J[3];
     for (int i = 0; i < LEGS; i++)
-        if (qmj_leg(v->start, i, &p->q0[i], u, J) != 0) {
+        if (qmj_leg(v->start, i, &p->run.q0[i], u, J) != 0) {
             fc_error(x, fn, "parameter start = (%g, %g, %g) m is out of reach of leg %d", v->start[0], v->start[1],
                      v->start[2], i + 1);
             return FC_ERROR;
         }
-    if (qmj_reference_start(&p->ref, v->start) != 0) {
+    if (qmj_reference_start(&p->run.ref, v->start) != 0) {
         fc_error(x, fn, "parameter start = (%g, %g, %g) m is a singular pose of the drives", v->start[0],
                  v->start[1], v->start[2]);
         return FC_ERROR;
     }
-    whole_ns(v->timestep, &p->step_ns);
-    whole_ns(v->drive_resync, &p->resync_ns);
-    p->t_ns = llround(x->start_time * 1e9);
-    p->next_resync_ns = p->t_ns;
-    memset(p->rate, 0, sizeof p->rate);
-    memset(p->offset, 0, sizeof p->offset);
+    whole_ns(v->timestep, &p->run.step_ns);
+    whole_ns(v->drive_resync, &p->run.resync_ns);
+    p->run.t_ns = llround(x->start_time * 1e9);
+    p->run.next_resync_ns = p->run.t_ns;
+    memset(p->run.rate, 0, sizeof p->run.rate);
+    memset(p->run.offset, 0, sizeof p->run.offset);
     int ok = 1;
     mj_guard g;
     if (GUARD_BEGIN(&g)) {
@@ -518,7 +525,6 @@ static fc_status setup(fc_instance *x, const char *fn)
             free(qpos);
             d->time = x->start_time;
             mj_forward(m, d);
-            p->fresh = 1;
         }
     }
     if (guard_end(&g, x, fn) != FC_OK)
@@ -530,12 +536,17 @@ static fc_status setup(fc_instance *x, const char *fn)
     }
     if (check_warnings(x, fn, "while assembling the start pose") != 0)
         return FC_ERROR;
+    p->set_up = 1;
     return FC_OK;
 }
 
 static fc_status exit_initialization(fc_instance *x)
 {
-    return setup(x, x->fmi_version == 2 ? "fmi2ExitInitializationMode" : "fmi3ExitInitializationMode");
+    /* set up by a read in Initialization Mode, and nothing set since: the same set-up again would change
+     * nothing (it depends on the variables and the start time only) */
+    if (SELF(x)->set_up && !x->changed)
+        return FC_OK;
+    return setup(x, x->fn);
 }
 
 /* the outputs from sensordata and the body poses of the current state */
@@ -553,8 +564,8 @@ static fc_status update(fc_instance *x, const char *fn)
         v->q[i] = s[p->s_q + i];
         v->qdot[i] = s[p->s_qdot + i];
         v->tau[i] = s[p->s_tau + i];
-        v->drive_rate[i] = p->rate[i];
-        v->drive_offset[i] = p->offset[i];
+        v->drive_rate[i] = p->run.rate[i];
+        v->drive_offset[i] = p->run.offset[i];
     }
     /* C_i is the midpoint of rod i's two far ends, P the mean of the C_i, u_i = (C_i - B_i) / l2 */
     const double *end = s + p->s_end, *anchor = s + p->s_anchor, *B = s + p->s_B;
@@ -590,10 +601,10 @@ static fc_status update(fc_instance *x, const char *fn)
 
 static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *result)
 {
-    const char *fn = x->fmi_version == 2 ? "fmi2DoStep" : "fmi3DoStep";
+    const char *fn = x->fn;
     quattro_mujoco_values *v = VALUES(x);
     plant *p = SELF(x);
-    const double dt = (double)p->step_ns * 1e-9;
+    const double dt = (double)p->run.step_ns * 1e-9;
     long long n = llround(h / dt);
     if (n < 1 || fabs((double)n * dt - h) > 1e-9 * h) {
         fc_error(x, fn, "the communication step %.9g s is not a whole number of physics steps (timestep %.9g s)",
@@ -613,39 +624,37 @@ static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *res
         const mjModel *m = p->m;
         mjData *d = p->d;
         for (long long k = 0; k < n; k++) {
-            if (p->t_ns >= p->next_resync_ns && p->next_resync_ns >= 0) {
+            if (p->run.t_ns >= p->run.next_resync_ns && p->run.next_resync_ns >= 0) {
                 double act[LEGS];
                 for (int i = 0; i < LEGS; i++)
                     act[i] = d->act[p->act_state[i]];
-                if (qmj_reference_resync(&p->ref, p->q0, act) != 0) {
+                if (qmj_reference_resync(&p->run.ref, p->run.q0, act) != 0) {
                     reach = 1;
                     break;
                 }
                 for (int i = 0; i < LEGS; i++)
                     d->act[p->act_state[i]] = act[i];
                 /* 0: project once, at the start; never again */
-                p->next_resync_ns = p->resync_ns > 0 ? p->t_ns + p->resync_ns : -1;
+                p->run.next_resync_ns = p->run.resync_ns > 0 ? p->run.t_ns + p->run.resync_ns : -1;
             }
             for (int i = 0; i < LEGS; i++) {
-                const double *row = p->ref.Pi[i];
+                const double *row = p->run.ref.Pi[i];
                 double c = row[0] * v->qdot_cmd[0] + row[1] * v->qdot_cmd[1] + row[2] * v->qdot_cmd[2]
                            + row[3] * v->qdot_cmd[3];
                 d->ctrl[p->act_int[i]] = c;
                 d->ctrl[p->act_vel[i]] = c;
-                p->rate[i] = c;
-                p->offset[i] = d->act[p->act_state[i]];
+                p->run.rate[i] = c;
+                p->run.offset[i] = d->act[p->act_state[i]];
             }
-            if (!p->fresh)
-                mj_step1(m, d);
             mj_step2(m, d);
             mj_step1(m, d);
-            p->fresh = 1;
-            p->t_ns += p->step_ns;
+            p->run.t_ns += p->run.step_ns;
             int warned = 0;
             for (int w = 0; w < mjNWARNING; w++)
                 warned |= d->warning[w].number > 0;
             if (warned) {
-                snprintf(when, sizeof when, "in the step from t = %.6f s", (double)(p->t_ns - p->step_ns) * 1e-9);
+                snprintf(when, sizeof when, "in the step from t = %.6f s",
+                         (double)(p->run.t_ns - p->run.step_ns) * 1e-9);
                 break;
             }
         }
@@ -654,13 +663,13 @@ static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *res
         return FC_ERROR;
     if (reach) {
         fc_error(x, fn, "the drive reference left the workspace at P_ref = (%.4f, %.4f, %.4f) m: the velocity "
-                        "command drove it out of reach", p->ref.P[0], p->ref.P[1], p->ref.P[2]);
+                        "command drove it out of reach", p->run.ref.P[0], p->run.ref.P[1], p->run.ref.P[2]);
         fc_fail(x);
         return FC_ERROR;
     }
     if (check_warnings(x, fn, when) != 0)
         return FC_ERROR;
-    result->last_time = (double)p->t_ns * 1e-9;
+    result->last_time = (double)p->run.t_ns * 1e-9;
     (void)t;
     return FC_OK;
 }
@@ -669,14 +678,6 @@ static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *res
 
 /* what a state holds besides the variables: the run's own numbers, MuJoCo's integration state
  * (mj_getState) and the sensors (the torque sensor is not part of the state) */
-typedef struct {
-    long long t_ns, step_ns, resync_ns, next_resync_ns;
-    double q0[LEGS];
-    qmj_reference ref;
-    double rate[LEGS], offset[LEGS];
-    int fresh, has_mujoco;
-} plant_run;
-
 static size_t mj_state_bytes(fc_instance *x)
 {
     const mjModel *m = SELF(x)->m;
@@ -691,18 +692,8 @@ static size_t state_size(fc_instance *x)
 static fc_status save_state(fc_instance *x, unsigned char *bytes)
 {
     plant *p = SELF(x);
-    plant_run run;
-    memset(&run, 0, sizeof run);
-    run.t_ns = p->t_ns, run.step_ns = p->step_ns, run.resync_ns = p->resync_ns;
-    run.next_resync_ns = p->next_resync_ns;
-    memcpy(run.q0, p->q0, sizeof run.q0);
-    run.ref = p->ref;
-    memcpy(run.rate, p->rate, sizeof run.rate);
-    memcpy(run.offset, p->offset, sizeof run.offset);
-    run.fresh = p->fresh;
-    run.has_mujoco = 1;
-    memcpy(bytes, &run, sizeof run);
-    mjtNum *state = (mjtNum *)(bytes + sizeof run);
+    memcpy(bytes, &p->run, sizeof p->run);
+    mjtNum *state = (mjtNum *)(bytes + sizeof p->run);
     mj_getState(p->m, p->d, state, mjSTATE_INTEGRATION);
     mju_copy(state + mj_stateSize(p->m, mjSTATE_INTEGRATION), p->d->sensordata, p->m->nsensordata);
     return FC_OK;
@@ -710,25 +701,18 @@ static fc_status save_state(fc_instance *x, unsigned char *bytes)
 
 static fc_status load_state(fc_instance *x, const unsigned char *bytes)
 {
-    const char *fn = x->fmi_version == 2 ? "fmi2SetFMUstate" : "fmi3SetFMUState";
+    const char *fn = x->fn;
     plant *p = SELF(x);
-    plant_run run;
-    memcpy(&run, bytes, sizeof run);
-    p->t_ns = run.t_ns, p->step_ns = run.step_ns, p->resync_ns = run.resync_ns;
-    p->next_resync_ns = run.next_resync_ns;
-    memcpy(p->q0, run.q0, sizeof p->q0);
-    p->ref = run.ref;
-    memcpy(p->rate, run.rate, sizeof p->rate);
-    memcpy(p->offset, run.offset, sizeof p->offset);
+    memcpy(&p->run, bytes, sizeof p->run);
+    p->set_up = 0;      /* the state's variables were not the ones set up, if any were */
     /* the state's variables are already back: its parameters go into the model again */
     mj_guard g;
     if (GUARD_BEGIN(&g)) {
         apply_parameters(x);
-        const mjtNum *state = (const mjtNum *)(bytes + sizeof run);
+        const mjtNum *state = (const mjtNum *)(bytes + sizeof p->run);
         mj_setState(p->m, p->d, state, mjSTATE_INTEGRATION);
         mj_step1(p->m, p->d);
         mju_copy(p->d->sensordata, state + mj_stateSize(p->m, mjSTATE_INTEGRATION), p->m->nsensordata);
-        p->fresh = 1;
     }
     return guard_end(&g, x, fn);
 }
@@ -741,8 +725,9 @@ const fc_model FC_MODEL = {
     .values_size = sizeof(quattro_mujoco_values),
     .start_values = &QMJ_START,
     .log_categories = QMJ_LOG_CATEGORIES,
+    .can_save_state = QMJ_CAN_SAVE_STATE,
+    .checks_own_steps = QMJ_CHECKS_OWN_STEPS,
     .private_size = sizeof(plant),
-    .can_save_state = true,
     .instantiate = instantiate,
     .exit_initialization = exit_initialization,
     .update = update,

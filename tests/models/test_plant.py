@@ -220,6 +220,48 @@ def test_fmu_states_restore_the_run_exactly(plant_factory, version):
     assert run(30, 50).tobytes() == first.tobytes()
 
 
+def test_outputs_read_in_initialization_mode_change_nothing_of_the_run(tmp_path):
+    """A read in Initialization Mode sets the robot up; leaving the mode then sets it up again only if a
+    variable was set since: either way the run is the one of an importer that never read there."""
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    path = str(ensure_fmu("quattro_mujoco", 2, quiet=True))
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzipped = extract(path, unzipdir=str(tmp_path / "fmu"))
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    cmd = [vr[f"qdot_cmd[{i}]"] for i in range(1, 5)]
+    start = [vr[f"start[{k}]"] for k in range(1, 4)]
+    other = [0.05, -0.03, -0.9]
+
+    def run(reads, start_at, set_after_read=None):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="quattro_mujoco",
+                        instanceName="plant")
+        fmu.instantiate()
+        try:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.setReal(start, start_at)
+            fmu.enterInitializationMode()
+            if reads:
+                fmu.getReal(outs)
+            if set_after_read is not None:
+                fmu.setReal(start, set_after_read)
+            fmu.exitInitializationMode()
+            rows = [fmu.getReal(outs)]
+            for k in range(20):
+                fmu.setReal(cmd, [0.1, -0.05, 0.02, 0.04])
+                fmu.doStep(k * 0.0005, 0.0005)
+                rows.append(fmu.getReal(outs))
+            return np.array(rows)
+        finally:
+            fmu.terminate()
+            fmu.freeInstance()
+
+    quiet = run(False, list(SIM1_START))
+    assert run(True, list(SIM1_START)).tobytes() == quiet.tobytes()
+    assert run(True, list(SIM1_START), set_after_read=other).tobytes() == run(False, other).tobytes()
+
+
 @pytest.mark.parametrize("params, words", [
     ({"timestep": 0.0}, "timestep = 0 s must be a positive whole number of nanoseconds"),
     ({"integrator": 1}, "RK4 cannot run split steps"),
