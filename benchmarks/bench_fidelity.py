@@ -48,8 +48,8 @@ from pathlib import Path
 import numpy as np
 
 from cosim.kinematics import first_order, inverse_kinematics
-from cosim.master.execution import Observer
 from cosim.models.quattro_mjcf import PHYSICS, ROD_MODELS
+from cosim.sweep.runner import PlantTrace
 
 #: the plant outputs a trace keeps, in its columns' order
 COLUMNS = ("P[1]", "P[2]", "P[3]", "tau[1]", "tau[2]", "tau[3]", "tau[4]", "residual", "tilt")
@@ -243,39 +243,9 @@ def paper_run(name: str, settings=None, duration_s: float | None = None) -> tupl
     if duration_s is not None:
         overrides.append(f"duration={duration_s!r}")
     s = scenario.load(SCENARIO_DIR / f"{name}.toml", overrides)
-    trace = _TraceObserver()
+    trace = PlantTrace(columns=COLUMNS)
     summary = simulation.run(s, record=False, quiet=True, observers=[trace])
-    return trace.trace(), summary.as_json()
-
-
-class _TraceObserver(Observer):
-    """Keeps the plant's COLUMNS at every communication point of the plant (its physics step in a scenario),
-    the initial instant included (as cosim.sweep.runner.PlantTrace does for P and qdot).
-
-    A block observer on the compiled engine, a live one on the Python engine.
-    """
-
-    def __init__(self, participant: str = "plant"):
-        self.participant = participant
-        self._t, self._rows = [], []
-
-    def start(self, system, t_ns: int) -> None:
-        self.system = system
-        self._columns = np.array([system.signal(self.participant, name) for name in COLUMNS], dtype=np.intp)
-        self._stride = system.slots[self.participant].stride
-
-    def sample(self, t_ns: int, phase: int) -> None:
-        if phase % self._stride == 0:
-            self._t.append(np.array([t_ns], dtype=np.int64))
-            self._rows.append(self.system.outputs[self._columns][None, :].copy())
-
-    def sample_block(self, t_ns, phases, rows) -> None:
-        on = phases % self._stride == 0
-        self._t.append(np.asarray(t_ns[on], dtype=np.int64).copy())
-        self._rows.append(rows[on][:, self._columns])
-
-    def trace(self) -> Trace:
-        return Trace(np.concatenate(self._t), np.concatenate(self._rows))
+    return Trace(trace.t_ns, trace.rows), summary.as_json()
 
 
 # ------------------------------------------------------------------ the figures

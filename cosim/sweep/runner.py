@@ -55,39 +55,54 @@ class PlantTrace(Observer):
     A block observer on the compiled engine (the rows the recorder takes), a
     live one on the Python engine. After the run: ``t`` (n,) s, ``P`` (n, 3) m,
     ``qdot`` (n, 4) rad/s, the initial instant included.
+
+    ``columns`` (output names of the participant) keeps other outputs instead;
+    ``t_ns`` (n,) and ``rows`` (n, len(columns)) are then the trace
+    (``P`` and ``qdot`` are the default columns' slices).
     """
 
-    def __init__(self, participant: str = "plant"):
+    #: the default columns: P[1..3], then qdot[1..4]
+    COLUMNS = tuple(f"P[{j}]" for j in (1, 2, 3)) + tuple(f"qdot[{i}]" for i in range(1, 5))
+
+    def __init__(self, participant: str = "plant", columns=COLUMNS):
         self.participant = participant
+        self.columns = tuple(columns)
         self._times, self._rows = [], []
 
     def start(self, system, t_ns: int) -> None:
         self.system = system
-        self._columns = np.array([system.signal(self.participant, f"P[{j}]") for j in (1, 2, 3)]
-                                 + [system.signal(self.participant, f"qdot[{i}]") for i in range(1, 5)], dtype=np.intp)
+        self._columns = np.array([system.signal(self.participant, name) for name in self.columns], dtype=np.intp)
         self._stride = system.slots[self.participant].stride
 
     def sample(self, t_ns: int, phase: int) -> None:
         if phase % self._stride == 0:
-            self._times.append(np.array([t_ns]))
+            self._times.append(np.array([t_ns], dtype=np.int64))
             self._rows.append(self.system.outputs[self._columns][None, :])
 
     def sample_block(self, t_ns, phases, rows) -> None:
         on = phases % self._stride == 0
-        self._times.append(t_ns[on].copy())
+        self._times.append(np.asarray(t_ns[on], dtype=np.int64))
         self._rows.append(rows[on][:, self._columns])
 
     @property
+    def t_ns(self) -> np.ndarray:
+        return np.concatenate(self._times) if self._times else np.empty(0, dtype=np.int64)
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.concatenate(self._rows) if self._rows else np.empty((0, len(self.columns)))
+
+    @property
     def t(self) -> np.ndarray:
-        return np.concatenate(self._times) * 1e-9 if self._times else np.empty(0)
+        return self.t_ns * 1e-9
 
     @property
     def P(self) -> np.ndarray:
-        return np.concatenate(self._rows)[:, :3] if self._rows else np.empty((0, 3))
+        return self.rows[:, :3]
 
     @property
     def qdot(self) -> np.ndarray:
-        return np.concatenate(self._rows)[:, 3:] if self._rows else np.empty((0, 4))
+        return self.rows[:, 3:]
 
 
 def run_point(scenario, log_path: str | None = None, band: float = BAND) -> dict:

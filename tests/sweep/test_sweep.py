@@ -31,6 +31,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosim.cli import main
@@ -225,3 +226,17 @@ def test_an_interrupted_sweep_writes_the_runs_it_finished(sweep_file, tmp_path):
     text = (tmp_path / results.TABLE_NAME).read_text()
     assert text.count("interrupted: not run") == len(reasons) - len(finished)
     assert "not run: the sweep was interrupted" in (tmp_path / "sweep.md").read_text()
+
+
+def test_the_plant_trace_keeps_p_and_qdot_or_the_columns_it_is_given():
+    """By default P and qdot at every physics step, the first instant included; with ``columns`` those outputs,
+    the same rows for the same names."""
+    from cosim import scenario, simulation
+    from cosim.sweep.runner import PlantTrace
+    s = scenario.load(Path(__file__).resolve().parents[2] / "scenarios" / "sim1_legs13.toml", ["duration=0.01"])
+    default, chosen = PlantTrace(), PlantTrace(columns=("qdot[2]", "P[3]"))
+    simulation.run(s, record=False, quiet=True, observers=[default, chosen])
+    assert default.columns == PlantTrace.COLUMNS and default.P.shape == (21, 3) and default.qdot.shape == (21, 4)
+    assert default.t == pytest.approx(np.arange(21) * 5e-4)
+    np.testing.assert_array_equal(chosen.t_ns, default.t_ns)
+    np.testing.assert_array_equal(chosen.rows, np.column_stack([default.qdot[:, 1], default.P[:, 2]]))
