@@ -142,6 +142,27 @@ def limits(s: Scenario) -> list[Bound]:
     return out
 
 
+def check_run_options(*, record: bool, log_path, live=None, pace: float | None = None):
+    """The checks of a run's options before anything is built (scenarios, system files, SSPs).
+
+    A live run must record (it serves what the log records); the log path must be
+    writable (cosim.outputs.output_file); ``pace`` must be a valid factor
+    (cosim.live.pacing.check_factor). Returns (the log's Path, or None without
+    recording; pace as checked). InputError otherwise.
+    """
+    if live is not None and not record:
+        raise InputError("--live serves what the run's log records: drop --no-record")
+    if record:
+        from cosim.outputs import output_file
+        log_path = output_file(log_path, "log")
+    else:
+        log_path = None
+    if pace is not None:
+        from cosim.live.pacing import check_factor
+        pace = check_factor(pace)
+    return log_path, pace
+
+
 def build(s: Scenario, *, record: bool = True, output: str | Path | None = None, quiet: bool = False,
           live=None, pace: float | None = None):
     """The system, observers and manipulators of a scenario.
@@ -152,11 +173,8 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
 
     Returns (system, observers, manipulators, log_path or None).
     """
-    if live is not None and not record:
-        raise InputError("a live run serves what its log records: record the run (drop --no-record)")
-    if pace is not None:
-        from cosim.live.pacing import check_factor
-        pace = check_factor(pace)
+    log_path, pace = check_run_options(record=record, log_path=Path(output) if output else s.output_path,
+                                       live=live, pace=pace)
     from cosim.master.fmu import FMUParticipant
     from cosim.models import ensure_fmu
 
@@ -212,10 +230,8 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
         f = s.fault
         manipulators.append(InputFault(str(f["target"]), str(f["input"]), int(round(float(f["time"]) * 1e9)),
                                        float(f.get("value", math.nan)), str(f.get("mode", "set"))))
-    log_path = None
     if record:
         from cosim.recording.recorder import Recorder, scene_of
-        log_path = Path(output) if output else s.output_path
         attachments = [(f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml())
                        for p in (plant, measurement, controller) if hasattr(p, "model_description_xml")]
         if s.source:

@@ -54,7 +54,7 @@ import numpy as np
 
 from cosim import ranges
 from cosim.errors import InputError, ScenarioError
-from cosim.simulation import RunOutcome
+from cosim.simulation import RunOutcome, check_run_options
 
 _TOP = ("duration", "output", "engine", "algorithm", "master_step", "connections", "limits", "participants")
 _KINDS = ("fmu", "constant", "table")
@@ -300,11 +300,8 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
     from cosim.master import Execution
     from cosim.master.monitor import Bound, DivergenceMonitor
     try:
-        if live is not None and not record:
-            raise InputError("a live run serves what its log records: record the run (drop --no-record)")
-        if pace is not None:
-            from cosim.live.pacing import check_factor
-            pace = check_factor(pace)
+        log, pace = check_run_options(record=record, log_path=Path(output) if output else settings["output"],
+                                      live=live, pace=pace)
     except InputError:
         for p in system.participants:
             p.terminate()
@@ -329,10 +326,8 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
         for p in system.participants:
             p.terminate()
         raise
-    log = None
     if record:
         from cosim.recording.recorder import Recorder, scene_of
-        log = Path(output) if output else settings["output"]
         attachments = list(files)
         for p in system.participants:
             if hasattr(p, "model_description_xml"):

@@ -99,6 +99,24 @@ def test_an_fmu_error_mid_run_stops_with_a_valid_log_and_the_fault_recorded(tmp_
     assert errors and errors[0].t_ns == 250_000_000
 
 
+def test_a_bad_log_path_or_a_live_run_without_a_log_is_bad_input_before_any_fmu(tmp_path):
+    """simulation.build checks the log path (and --live without recording) before it builds an FMU: a
+    missing FMU is not reached, a file in the way stays as it was."""
+    from cosim.errors import InputError
+    blocker = tmp_path / "taken"
+    blocker.write_text("keep me\n")
+    missing = scenario.load(SIM1["13"], [f'plant_fmu="{tmp_path / "nope.fmu"}"'])
+    with pytest.raises(InputError, match="cannot write the log .*taken is a file, not a directory"):
+        simulation.build(missing, output=blocker / "run.mcap")
+    with pytest.raises(InputError, match="is a directory; give a file name"):
+        simulation.build(missing, output=tmp_path)
+    with pytest.raises(InputError, match="--live serves what the run's log records: drop --no-record"):
+        simulation.build(missing, record=False, live=object())
+    assert blocker.read_text() == "keep me\n"
+    with pytest.raises(BadFMUError, match="does not exist"):      # a good path: on to the FMUs
+        simulation.build(missing, output=tmp_path / "run.mcap")
+
+
 @pytest.mark.parametrize("key, model", [("controller_fmu", "quattro_vs"), ("plant_fmu", "quattro_mujoco"),
                                         ("measurement_fmu", "leg_directions")])
 def test_bad_fmus_are_bad_input(tmp_path, key, model):

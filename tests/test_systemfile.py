@@ -111,6 +111,17 @@ def test_bad_system_files_are_bad_input(tmp_path, fmus, text, error, fragment):
     assert isinstance(info.value, InputError)
 
 
+def test_a_bad_log_path_or_a_live_run_without_a_log_is_bad_input_before_the_run(tmp_path):
+    """systemfile.execute (system files and SSPs) checks the log path as a scenario run does."""
+    blocker = tmp_path / "taken"
+    blocker.write_text("keep me\n")
+    with pytest.raises(InputError, match="cannot write the log .*taken is a file, not a directory"):
+        systemfile.run(SYSTEMS / "fmi2_vs_fmi3.toml", output=blocker / "two.mcap")
+    with pytest.raises(InputError, match="--live serves what the run's log records: drop --no-record"):
+        systemfile.run(SYSTEMS / "fmi2_vs_fmi3.toml", record=False, live=object())
+    assert blocker.read_text() == "keep me\n"
+
+
 def test_a_plant_step_that_is_not_whole_physics_steps_fails_at_once(tmp_path):
     """A system file may give the plant FMU any step: the FMU refuses the first one that does not
     fit its timestep, at t = 0, with its reason (a scenario checks it before the run, exit 2)."""

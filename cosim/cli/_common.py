@@ -107,8 +107,6 @@ def live_session(args, *, always: bool = False):
         if given:
             raise InputError(f"{', '.join(given)} only go with --live")
         return None
-    if getattr(args, "no_record", False):
-        raise InputError("--live serves what the run's log records: drop --no-record")
     kwargs = {} if args.live_rate is None else {"rate_hz": args.live_rate}
     return LiveSession(host=args.host or "127.0.0.1", port=8765 if args.port is None else args.port, **kwargs)
 

@@ -38,7 +38,6 @@ def register(subparsers) -> None:
 
 def _run(args) -> int:
     from cosim import scenario, simulation, ssp, systemfile
-    from cosim.outputs import output_file
     from cosim.ranges import DURATION
     overrides = args.set + ([f"engine='{args.engine}'"] if args.engine else [])
     if ssp.is_ssp(args.scenario):
@@ -47,8 +46,6 @@ def _run(args) -> int:
         return _run_system(args, overrides, systemfile.run)
     live = live_session(args)
     s = scenario.load(args.scenario, overrides, max_duration_s=None if args.long else DURATION.high)
-    if not args.no_record:
-        output_file(args.output or s.output_path, "log")
     report = _progress(s.duration, terminal=sys.stderr.isatty(), bar=not args.json)
     if live is not None:
         live.on_ready = lambda url: _say(report, f"live            {url} (Foxglove: Open connection, Foxglove "
