@@ -94,11 +94,11 @@ def _accuracy(args) -> int:
 
 
 def _camera_accuracy(args, P, camera) -> int:
-    from cosim.kinematics.camera_accuracy import check_visibility, equivalent_cone_rad
+    from cosim.kinematics.camera_accuracy import check_visibility
     check_visibility(P, args.legs, camera)              # InputError: which leg, which camera, why
     acc = camera.accuracy(P, args.legs)
-    cov, _, _ = camera.covariance(P)
-    cone = equivalent_cone_rad(cov[np.asarray(args.legs) - 1])
+    # camera_accuracy.equivalent_cone_rad of the legs' covariances, sqrt(2 trace), is sqrt(2) x their RMS angle
+    cone = np.sqrt(2.0) * acc.direction_rms_rad
     if args.json:
         print_json({"legs": list(args.legs), "camera": camera.as_dict(), "max_error_m": float(acc.max_error_m),
                     "std_m": float(acc.std_m), "direction_std_rad": acc.direction_std_rad,

@@ -71,6 +71,24 @@ def test_accuracy_with_the_camera_json():
     assert all(c >= s for c, s in zip(out["equivalent_cone_rad"], out["direction_std_rad"]))
 
 
+def test_the_equivalent_cone_of_cosim_accuracy_is_the_library_s(capsys):
+    """The CLI takes the cone from the accuracy's RMS angles; camera_accuracy.equivalent_cone_rad of the
+    observed legs' covariances gives the same (to rounding)."""
+    from cosim.cli import main
+    from cosim.kinematics import camera as cm
+    from cosim.kinematics.camera_accuracy import CameraSetup, equivalent_cone_rad
+    from cosim.models.quattro_mjcf import BodyParams
+    P = [0.0, -0.3, -0.85]
+    assert main(["accuracy", *map(str, P), "--legs", "1,3", "--camera", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    plant = BodyParams()
+    setup = CameraSetup(rig=cm.default_rig(cm.DEFAULT_RIG_RESOLUTION_PX, np.radians(cm.DEFAULT_RIG_FOV_DEG)),
+                        edge=cm.EdgeModel(sigma_px=0.5), rod_radius_m=plant.rod_radius_m,
+                        arm_radius_m=plant.arm_radius_m)
+    cov, _, _ = setup.covariance(np.array(P))
+    np.testing.assert_allclose(out["equivalent_cone_rad"], equivalent_cone_rad(cov[[0, 2]]), rtol=1e-12)
+
+
 def test_a_leg_seen_end_on_is_bad_input():
     """A camera on the line of leg 1's axis, below its rods' lower ends, sees both rods end-on."""
     from cosim.kinematics import camera as cm
