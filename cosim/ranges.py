@@ -37,6 +37,12 @@ SIGMA_THRESHOLD            0 to 10 1/m         sigma_min of M^T is at most about
 SCENE_RATE                 0 to 1000 Hz        a viewer needs 30 Hz; the plant runs at 2 kHz
 LINE_TIME_CONSTANTS        0 to 200            lambda times a line reference's duration in the ideal loop of
                                                ``select-legs`` (its RK4 takes 10 steps per time constant)
+TRAJECTORY_TIME            0 to 600 s          a line reference's duration in ``select-legs``: at most a run's
+                                               DURATION
+PREDICTION_HORIZON         0 to 1e9 s          how long ``predict`` simulates the sampled loop: any positive time
+                                               (the response is thinned to a bounded number of samples)
+LATENCY_FRACTION           0 to below 100 %    the computation delay as a fraction of the period in a
+                                               stability limit: a latency is below its period (``latency``)
 =========================  ==================  =================================================================
 
 Positions have their own rule (cosim.kinematics.check_position): three
@@ -145,6 +151,10 @@ TOLERANCE = Range("tolerance", "m", 0.0, 1.0, low_open=True)
 SIGMA_THRESHOLD = Range("damping threshold sigma_threshold", "1/m", 0.0, 10.0, low_open=True)
 SCENE_RATE = Range("scene rate", "Hz", 0.0, 1000.0, low_open=True)
 LINE_TIME_CONSTANTS = Range("lambda x trajectory time", "", 0.0, 200.0, low_open=True)
+TRAJECTORY_TIME = Range("trajectory time", "s", 0.0, DURATION.high, low_open=True)
+PREDICTION_HORIZON = Range("prediction horizon", "s", 0.0, 1e9, low_open=True)
+LATENCY_FRACTION = Range("latency fraction", "", 0.0, 1.0, high_open=True, shown_scale=100.0,
+                         shown_unit="% of the period")
 
 
 def latency(value, period_s: float, name: str = "latency", error: type[InputError] = InputError) -> float:

@@ -37,3 +37,26 @@ def test_open_and_closed_bounds():
     assert ranges.latency(0.0, 0.001) == 0.0
     with pytest.raises(InputError, match="latency must be at least 0 and below 0.001 s, got 0.001 s"):
         ranges.latency(0.001, 0.001)
+
+
+def test_the_ranges_of_select_legs_and_predict_are_here():
+    """The trajectory time of select-legs, the horizon of predict, the latency fraction of a stability limit."""
+    from cosim.analysis.selection import ideal_closed_loop, select_legs
+    from cosim.sweep.model import predict, stability_limit
+    with pytest.raises(InputError, match="^trajectory time must be above 0 and at most 600 s, got 0 s$"):
+        ranges.TRAJECTORY_TIME.check(0.0)
+    start, goal = (0.0, -0.3, -0.85), (0.0, -0.25, -0.7)
+    for check in (lambda **line: select_legs(start, goal, phi_rad=0.01, trajectory="line", **line),
+                  lambda **line: ideal_closed_loop(start, goal, (1, 3), trajectory="line", **line)):
+        with pytest.raises(InputError, match="^trajectory time must be above 0 and at most 600 s, got 601 s$"):
+            check(trajectory_time=601.0)
+        with pytest.raises(InputError, match="^lambda x trajectory time must be above 0 and at most 200, got 250$"):
+            check(trajectory_time=50.0)
+    with pytest.raises(InputError, match="^trajectory must be 'step' or 'line', got 'arc'$"):
+        select_legs(start, goal, phi_rad=0.01, trajectory="arc")
+    with pytest.raises(InputError, match="^prediction horizon must be above 0 and at most 1e\\+09 s, got 0 s$"):
+        predict(5.0, 0.001, horizon_s=0.0)
+    with pytest.raises(InputError, match="^latency fraction must be at least 0 and below 100 % of the period, "
+                                         "got 100 % of the period$"):
+        stability_limit(5.0, 1.0)
+    assert ranges.PREDICTION_HORIZON.check(1.0) == 1.0 and ranges.LATENCY_FRACTION.check(0.0) == 0.0

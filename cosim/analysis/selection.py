@@ -155,20 +155,32 @@ class IdealLoop:
         return self.P[-1]
 
 
-def _reference(start, goal, trajectory: str, trajectory_time: float, geometry):
-    """u_d(t) (4, 3) of the step or line reference (as cosim.simulation.reference_table, in continuous time)."""
+def _reference_time(trajectory: str, trajectory_time, lam: float) -> float:
+    """The reference's duration (s): 0 for a step, the checked ``trajectory_time`` of a line.
+
+    A line's is cosim.ranges.TRAJECTORY_TIME and at most LINE_TIME_CONSTANTS time constants 1 / lam (the
+    ideal loop's RK4 takes ten steps per time constant); another trajectory is an InputError.
+    """
     if trajectory == "step":
-        u_goal = leg_directions(goal, geometry=geometry)
-        return lambda t: u_goal, 0.0
+        return 0.0
     if trajectory != "line":
         raise InputError(f"trajectory must be 'step' or 'line', got {trajectory!r}")
-    trajectory_time = ranges.Range("trajectory time", "s", 0.0, ranges.DURATION.high,
-                                   low_open=True).check(trajectory_time)
+    trajectory_time = ranges.TRAJECTORY_TIME.check(trajectory_time)
+    ranges.LINE_TIME_CONSTANTS.check(lam * trajectory_time, "lambda x trajectory time")
+    return trajectory_time
+
+
+def _reference(start, goal, t_ref: float, geometry):
+    """u_d(t) (4, 3) of the step (t_ref = 0) or line reference of duration t_ref (s), as
+    cosim.simulation.reference_table makes them, in continuous time."""
+    if t_ref == 0:
+        u_goal = leg_directions(goal, geometry=geometry)
+        return lambda t: u_goal
 
     def u_d(t):
-        frac = min(max(t / trajectory_time, 0.0), 1.0)
+        frac = min(max(t / t_ref, 0.0), 1.0)
         return leg_directions(start + frac * (goal - start), geometry=geometry)
-    return u_d, float(trajectory_time)
+    return u_d
 
 
 def ideal_closed_loop(start, goal, legs, *, trajectory: str = "step", trajectory_time: float = 2.0,
@@ -201,9 +213,8 @@ def ideal_closed_loop(start, goal, legs, *, trajectory: str = "step", trajectory
     legs = parse_legs(legs)
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
     lam = ranges.GAIN.check(lam)
-    u_d, t_ref = _reference(start, goal, trajectory, trajectory_time, geometry)
-    if t_ref > 0:    # the RK4 takes ten steps per time constant 1 / lambda: a long line is many steps
-        ranges.LINE_TIME_CONSTANTS.check(lam * t_ref, "lambda x trajectory time")
+    t_ref = _reference_time(trajectory, trajectory_time, lam)
+    u_d = _reference(start, goal, t_ref, geometry)
     dt = 0.1 / lam if dt is None else float(dt)
     t_max = t_ref + 50.0 / lam if t_max is None else float(t_max)
     sigma_t = SIGMA_THRESHOLD if sigma_threshold is None else sigma_threshold
@@ -490,12 +501,9 @@ def select_legs(start, goal, *, phi_rad: float = math.radians(0.01), trajectory:
     goal = check_position(goal, "goal", geometry)
     phi_rad = ranges.CONE_HALF_ANGLE.check(phi_rad)
     lam = ranges.GAIN.check(lam)
+    t_ref = _reference_time(trajectory, trajectory_time, lam)
     if trajectory == "line":
-        trajectory_time = ranges.Range("trajectory time", "s", 0.0, ranges.DURATION.high,
-                                       low_open=True).check(trajectory_time)
-        ranges.LINE_TIME_CONSTANTS.check(lam * trajectory_time, "lambda x trajectory time")
-    elif trajectory != "step":
-        raise InputError(f"trajectory must be 'step' or 'line', got {trajectory!r}")
+        trajectory_time = t_ref
     if camera is not None:
         for name, P in (("start", start), ("goal", goal)):
             _, visible, _ = camera.covariance(P, geometry)

@@ -31,9 +31,10 @@ def _register_predict(subparsers) -> None:
 
 
 def _predict(args) -> int:
+    from cosim.ranges import PERIOD
     from cosim.sweep.model import predict, stability_limit
     p = predict(args.lam, args.period, args.latency, args.servo_time_constant, band=args.band)
-    search_s = 10.0
+    search_s = PERIOD.high                  # stability_limit searches up to the longest valid period
     limit = stability_limit(p.lam, p.latency_s / p.period_s, p.servo_time_constant_s, high_s=search_s)
     if args.json:
         print_json({**p.as_json(), "stability_limit_period_s": limit})

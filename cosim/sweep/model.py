@@ -147,7 +147,7 @@ def predict(lam: float, period_s: float, latency_s: float = 0.0, servo_time_cons
     lam, period_s, latency_s, servo_time_constant_s = check_loop(lam, period_s, latency_s, servo_time_constant_s)
     band = ranges.BAND.check(band)
     if horizon_s is not None:
-        horizon_s = ranges.Range("prediction horizon", "s", 0.0, 1e9, low_open=True).check(horizon_s)
+        horizon_s = ranges.PREDICTION_HORIZON.check(horizon_s)
     sys_d = closed_loop(lam, period_s, latency_s, servo_time_constant_s)
     poles = np.asarray(control.poles(sys_d))
     radius = float(np.max(np.abs(poles)))
@@ -191,7 +191,7 @@ def spectral_radius(lam: float, period_s: float, latency_s: float = 0.0,
 
 
 def stability_limit(lam: float, latency_fraction: float = 0.0, servo_time_constant_s: float | None = None,
-                    high_s: float = 10.0) -> float:
+                    high_s: float = ranges.PERIOD.high) -> float:
     """Largest period (s) the loop is stable at, by bisection, with latency = fraction x period.
 
     Searched within 1e-6 s to ``high_s`` (at most 10 s, the top of cosim.ranges.PERIOD);
@@ -200,8 +200,7 @@ def stability_limit(lam: float, latency_fraction: float = 0.0, servo_time_consta
     if servo_time_constant_s is None:
         servo_time_constant_s = default_servo_time_constant()
     lam = ranges.GAIN.check(lam)
-    latency_fraction = ranges.Range("latency fraction", "", 0.0, 1.0, high_open=True, shown_scale=100.0,
-                                    shown_unit="% of the period").check(latency_fraction)
+    latency_fraction = ranges.LATENCY_FRACTION.check(latency_fraction)
     high_s = min(float(high_s), ranges.PERIOD.high)
 
     def stable(T):
