@@ -4,6 +4,8 @@ from __future__ import annotations
 import statistics
 import time
 
+import numpy as np
+
 
 def repeat(fn, repetitions: int) -> list[float]:
     """Wall times (s) of ``repetitions`` calls of fn()."""
@@ -19,6 +21,11 @@ def summary(times: list[float], scale: float = 1.0) -> tuple[float, float]:
     """(median, spread) of times times scale; spread = (max - min) / 2."""
     values = [t * scale for t in times]
     return statistics.median(values), (max(values) - min(values)) / 2
+
+
+def median_ratio(a, b) -> float:
+    """Median of the ratios a[i] / b[i], pair by pair (times of the same repetition)."""
+    return float(np.median([x / y for x, y in zip(a, b)]))
 
 
 def interleaved(fns: dict, repetitions: int) -> dict[str, list[float]]:

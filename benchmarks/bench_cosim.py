@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import _bare_c
-from benchmarks._timing import interleaved, summary
+from benchmarks._timing import interleaved, median_ratio, summary
 from benchmarks.bench_plant import bare_plant
 from cosim import scenario, simulation
 
@@ -119,7 +119,7 @@ def run(quick: bool = False) -> dict:
         if c_times:
             out[f"cosim_bare_c_s_per_sim_s_{tag}"], out[f"cosim_bare_c_s_per_sim_s_{tag}_spread"] = \
                 summary(c_times, 1 / sim_s)
-            out[f"cosim_bare_python_over_c_{tag}"] = float(np.median([a / b for a, b in zip(times["bare"], c_times)]))
+            out[f"cosim_bare_python_over_c_{tag}"] = median_ratio(times["bare"], c_times)
         out[f"cosim_setup_s_{tag}"] = float(np.median(stats["setup_s"]))
         bare, bare_spread = summary(times["bare"], 1 / sim_s)
         norec, _ = summary(stats["norecord"], 1 / sim_s)
@@ -133,12 +133,9 @@ def run(quick: bool = False) -> dict:
         # per simulated second: the stepping of a run against the C loop of the same repetition;
         # the whole run (start and stop included) beside it, and the stepping against the Python loop
         for name in [n for n in runs if n not in ("bare", "bare_c")]:
-            stepping = [a / b for a, b in zip(stats[name], limit)]
-            whole = [a / b for a, b in zip(times[name], limit)]
-            out[f"cosim_{name}_ratio_{tag}"] = float(np.median(stepping))
-            out[f"cosim_{name}_ratio_whole_run_{tag}"] = float(np.median(whole))
-            out[f"cosim_{name}_ratio_python_bare_{tag}"] = float(np.median(
-                [a / b for a, b in zip(stats[name], times["bare"])]))
+            out[f"cosim_{name}_ratio_{tag}"] = median_ratio(stats[name], limit)
+            out[f"cosim_{name}_ratio_whole_run_{tag}"] = median_ratio(times[name], limit)
+            out[f"cosim_{name}_ratio_python_bare_{tag}"] = median_ratio(stats[name], times["bare"])
             out[f"cosim_{name}_start_stop_s_{tag}"] = float(np.median(stats[name + "_fixed"]))
             out[f"cosim_{name}_engine_{tag}"] = stats["engine_" + name]
         out[f"real_time_factor_full_{tag}"] = 1.0 / full

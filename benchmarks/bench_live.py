@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._timing import interleaved
+from benchmarks._timing import interleaved, median_ratio
 from cosim import scenario, simulation
 
 _SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "sim1_legs13.toml"
@@ -110,15 +110,14 @@ def run(quick: bool = False) -> dict:
     whole = interleaved(runs, reps)
     out: dict = {"live_plain_s_per_sim_s": float(np.median(stats["plain"])) / sim_s}
     for name in [n for n in runs if n != "plain"]:
-        out[f"{name}_ratio"] = float(np.median([a / b for a, b in zip(stats[name], stats["plain"])]))
+        out[f"{name}_ratio"] = median_ratio(stats[name], stats["plain"])
         # the fastest of each against the fastest plain run: what is left when the load of others is not
         out[f"{name}_ratio_best"] = float(min(stats[name]) / min(stats["plain"]))
-        out[f"{name}_ratio_whole_run"] = float(np.median([a / b for a, b in zip(whole[name], whole["plain"])]))
+        out[f"{name}_ratio_whole_run"] = median_ratio(whole[name], whole["plain"])
         out[f"{name}_s_per_sim_s"] = float(np.median(stats[name])) / sim_s
         out[f"{name}_engine"] = stats["engine_" + name]
         for what in ("cpu", "writer_cpu"):
-            out[f"{name}_{what}_ratio"] = float(np.median([a / b for a, b in zip(stats[f"{name}_{what}"],
-                                                                                 stats[f"plain_{what}"])]))
+            out[f"{name}_{what}_ratio"] = median_ratio(stats[f"{name}_{what}"], stats[f"plain_{what}"])
     from mcap.reader import make_reader
     with open(tmp / "live.mcap", "rb") as f:
         summary = make_reader(f).get_summary()

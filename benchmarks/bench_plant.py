@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from benchmarks import _bare_c
-from benchmarks._timing import interleaved, summary
+from benchmarks._timing import interleaved, median_ratio, summary
 from cosim.kinematics import first_order
 
 _START = (0.0, 0.0, -0.85)
@@ -129,10 +129,6 @@ def fmu_compiled(timestep_s: float, sim_s: float, store: list):
     return fn
 
 
-def _median_ratio(a, b) -> float:
-    return float(np.median([x / y for x, y in zip(a, b)]))
-
-
 def _loops(sim_s: float, reps: int, work: Path) -> dict:
     """Every loop of the module, interleaved in one set; their times per simulated second and the ratios."""
     fns, c_times, plants, compiled = {}, {}, {}, {}
@@ -168,11 +164,11 @@ def _loops(sim_s: float, reps: int, work: Path) -> dict:
         out[f"bare_plant_rollout_s_per_sim_s{suffix}"] = summary(times[f"rollout{suffix}"], scale)[0]
         out[f"bare_plant_python_s_per_sim_s{suffix}"], out[f"bare_plant_python_s_per_sim_s{suffix}_spread"] = \
             summary(times[f"python{suffix}"], scale)
-        out[f"bare_plant_python_over_c{suffix}"] = _median_ratio(times[f"python{suffix}"], c)
-        out[f"bare_plant_rollout_over_c{suffix}"] = _median_ratio(times[f"rollout{suffix}"], c)
+        out[f"bare_plant_python_over_c{suffix}"] = median_ratio(times[f"python{suffix}"], c)
+        out[f"bare_plant_rollout_over_c{suffix}"] = median_ratio(times[f"rollout{suffix}"], c)
         out[f"mj_step_c_us{suffix}"] = summary(c, 1e6 / nstep)[0]
     # per simulated second at the same step, the two-rod model against the shipped one
-    out["bare_plant_c_two_rods_over_shipped"] = _median_ratio(c_times["_two_rods"], c_times[""])
+    out["bare_plant_c_two_rods_over_shipped"] = median_ratio(c_times["_two_rods"], c_times[""])
     for timestep_s, label in _STEPS:
         c = c_times[""] if timestep_s == 0.0005 else c_times[label]
         if timestep_s != 0.0005:
@@ -181,10 +177,10 @@ def _loops(sim_s: float, reps: int, work: Path) -> dict:
         py = times[f"fmu_python_{label}"]
         out[f"plant_participant_s_per_sim_s_{label}"], out[f"plant_participant_s_per_sim_s_{label}_spread"] = \
             summary(py, scale)
-        out[f"plant_participant_over_c_{label}"] = _median_ratio(py, c)
+        out[f"plant_participant_over_c_{label}"] = median_ratio(py, c)
         out[f"plant_compiled_s_per_sim_s_{label}"], out[f"plant_compiled_s_per_sim_s_{label}_spread"] = \
             summary(compiled[label], scale)
-        out[f"plant_compiled_over_c_{label}"] = _median_ratio(compiled[label], c)
+        out[f"plant_compiled_over_c_{label}"] = median_ratio(compiled[label], c)
     out["_plants"] = plants
     return out
 
