@@ -373,11 +373,12 @@ def analyze_log(path, outdir=None, *, pdf: bool = False, figures: bool = True,
     if phi_deg is not None:
         CONE_HALF_ANGLE.check(math.radians(phi_deg))
     out = Path(outdir) if outdir is not None else path.with_name(path.stem + "_analysis")
-    if path.is_file():          # else load_run says what is wrong with the log, and no directory is made
+    # only for a log that is there: load_run refuses anything that is not a file (LogError, and no
+    # directory is made), so past it the directory has been checked and made
+    if path.is_file():
         out = output_dir(out)
     data = load_run(path)
     report = analyze_run(data, phi_deg=phi_deg)
-    out = output_dir(out)
     written: list[Path] = []
     figure_list = []
     if figures:

@@ -200,3 +200,15 @@ def test_a_line_run_cut_before_its_reference_ends_still_judges_against_the_goal(
     assert r.truncated and r.final_time_s < 1.0          # the line takes duration / 2 = 1 s
     np.testing.assert_allclose(r.final_reference, GOAL)
     np.testing.assert_allclose(r.modes[r.desired_mode_index].position, GOAL, atol=1e-9)
+
+
+def test_analyze_log_makes_its_directory_once_and_none_for_a_missing_log(logs, tmp_path):
+    """The directory is checked and made before the log is analysed, for a log that is there; a missing
+    log is a LogError and no directory is made."""
+    from cosim.analysis.report import analyze_log
+    with pytest.raises(LogError, match="does not exist"):
+        analyze_log(tmp_path / "none.mcap", tmp_path / "out_missing")
+    assert not (tmp_path / "out_missing").exists()
+    _, out, written = analyze_log(logs["legs13_goal"].path, tmp_path / "a" / "b", figures=False)
+    assert out == tmp_path / "a" / "b" and sorted(f.name for f in written) == ["report.json", "report.md"]
+    assert all(f.exists() for f in written)
