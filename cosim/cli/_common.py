@@ -107,8 +107,25 @@ def live_session(args, *, always: bool = False):
         if given:
             raise InputError(f"{', '.join(given)} only go with --live")
         return None
-    kwargs = {} if args.live_rate is None else {"rate_hz": args.live_rate}
-    return LiveSession(host=args.host or "127.0.0.1", port=8765 if args.port is None else args.port, **kwargs)
+    given = {"host": args.host or None, "port": args.port, "rate_hz": args.live_rate}   # else LiveSession's defaults
+    return LiveSession(**{key: value for key, value in given.items() if value is not None})
+
+
+def say(report, line: str) -> None:
+    """A line on stderr, above the progress bar ``report`` if it is one (a tqdm bar writes it)."""
+    if report is not None:
+        from tqdm import tqdm
+        if isinstance(report, tqdm):
+            report.write(line, file=sys.stderr)
+            return
+    print(line, file=sys.stderr, flush=True)
+
+
+def announce_live(live, report=None, *, goals: bool = False) -> None:
+    """Say where the live session serves once it listens (``goals``: and how a viewer sends a goal)."""
+    more = '; goals on /goal as {"position_m": [x, y, z]}' if goals else ""
+    live.on_ready = lambda url: say(report, f"live            {url} (Foxglove: Open connection, Foxglove "
+                                            f"WebSocket){more}")
 
 
 def add_camera(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from cosim.cli._common import add_json, add_live, live_session, print_json
+from cosim.cli._common import add_json, add_live, announce_live, live_session, print_json
 
 
 def register(subparsers) -> None:
@@ -25,8 +25,7 @@ def register(subparsers) -> None:
 def _replay(args) -> int:
     from cosim.live.replay import replay
     live = live_session(args, always=True)
-    live.on_ready = lambda url: print(f"live            {url} (Foxglove: Open connection, Foxglove WebSocket)",
-                                      file=sys.stderr, flush=True)
+    announce_live(live)
     waiting = lambda: print("waiting         for a viewer to subscribe (Ctrl-C to stop)", file=sys.stderr,  # noqa: E731
                             flush=True)
     r = replay(args.log, live, pace=args.pace, wait_s=None if args.no_wait else float("inf"), waiting=waiting)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 import time
 
-from cosim.cli._common import add_json, add_live, live_session, mm, print_json
+from cosim.cli._common import add_json, add_live, announce_live, live_session, mm, print_json
 
 #: wall time between two progress lines when stderr is not a terminal (s)
 PROGRESS_EVERY_S = 5.0
@@ -48,8 +48,7 @@ def _run(args) -> int:
     s = scenario.load(args.scenario, overrides, max_duration_s=None if args.long else DURATION.high)
     report = _progress(s.duration, terminal=sys.stderr.isatty(), bar=not args.json)
     if live is not None:
-        live.on_ready = lambda url: _say(report, f"live            {url} (Foxglove: Open connection, Foxglove "
-                                                 "WebSocket); goals on /goal as {\"position_m\": [x, y, z]}")
+        announce_live(live, report, goals=True)
     try:
         summary = simulation.run(s, record=not args.no_record, output=args.output, progress=report, live=live,
                                  pace=args.pace)
@@ -81,8 +80,7 @@ def _run_system(args, overrides, run) -> int:
     from cosim.ranges import DURATION
     live = live_session(args)
     if live is not None:
-        live.on_ready = lambda url: _say(None, f"live            {url} (Foxglove: Open connection, Foxglove "
-                                               "WebSocket)")
+        announce_live(live)
     summary = run(args.scenario, overrides=overrides, record=not args.no_record, output=args.output, live=live,
                   pace=args.pace, max_duration_s=None if args.long else DURATION.high)
     if args.json:
@@ -105,15 +103,6 @@ def _print_outcome(summary) -> None:
     print(f"log             {summary.log or '(not recorded)'}")
     print(f"real-time factor {summary.real_time_factor:.2f} ({summary.wall_s:.2f} s wall, "
           f"{summary.engine} engine{'; ' + summary.engine_note if summary.engine_note else ''})")
-
-
-def _say(report, line: str) -> None:
-    """A line on stderr, above the progress bar if there is one (a tqdm bar writes it)."""
-    from tqdm import tqdm
-    if isinstance(report, tqdm):
-        report.write(line, file=sys.stderr)
-    else:
-        print(line, file=sys.stderr, flush=True)
 
 
 def _status(summary) -> int:

@@ -44,3 +44,22 @@ def test_a_log_path_under_a_file_is_refused_before_the_run(tmp_path, capsys):
     blocker.write_text("")
     assert main(["run", str(SIM1), "-o", str(blocker / "x.mcap")]) == 2
     assert "is a file, not a directory" in capsys.readouterr().err
+
+
+def test_the_live_line_and_the_live_session_s_defaults(capsys):
+    """live_session leaves what is not given to LiveSession; run and replay say where they serve in one line."""
+    import argparse
+
+    from cosim.cli._common import announce_live, live_session
+    from cosim.live.server import DEFAULT_RATE_HZ
+    live = live_session(argparse.Namespace(live=True, host=None, port=0, live_rate=None))
+    assert (live.host, live.port, live.rate_hz) == ("127.0.0.1", 0, DEFAULT_RATE_HZ)
+    assert live_session(argparse.Namespace(live=True, host="", port=0, live_rate=2.5)).rate_hz == 2.5
+    announce_live(live)
+    live.on_ready("ws://127.0.0.1:1")
+    announce_live(live, goals=True)
+    live.on_ready("ws://127.0.0.1:1")
+    assert capsys.readouterr().err.splitlines() == [
+        "live            ws://127.0.0.1:1 (Foxglove: Open connection, Foxglove WebSocket)",
+        'live            ws://127.0.0.1:1 (Foxglove: Open connection, Foxglove WebSocket); goals on /goal as '
+        '{"position_m": [x, y, z]}']
