@@ -30,6 +30,23 @@ def positive_float(text: str) -> float:
     return value
 
 
+def whole_type(low: int | None = None, high: int | None = None):
+    """argparse type: a whole number, at least ``low`` and at most ``high`` where given."""
+    def whole(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if high is not None and low is not None and not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} must be between {low} and {high}")
+        if low is not None and high is None and value < low:
+            raise argparse.ArgumentTypeError(f"{text!r} must be at least {low}")
+        if high is not None and low is None and value > high:
+            raise argparse.ArgumentTypeError(f"{text!r} must be at most {high}")
+        return value
+    return whole
+
+
 def legs_type(text: str) -> tuple[int, ...]:
     """argparse type: a leg set such as 1,3."""
     try:

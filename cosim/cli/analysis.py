@@ -1,12 +1,11 @@
 """Verbs on logs, leg sets and cameras: analyze, accuracy-map, select-legs, camera-study (cosim.analysis does the work)."""
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
 from cosim.cli._common import (add_camera, add_json, camera_from_args, finite_float, legs_type, mm, positive_float,
-                               print_json, table)
+                               print_json, table, whole_type)
 from cosim.errors import InputError, LogError
 
 
@@ -201,13 +200,8 @@ def _print_runs(extra) -> None:
 
 
 def _grid_type(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 2 <= value <= 2001:
-        raise argparse.ArgumentTypeError(f"{text!r} must be between 2 and 2001")
-    return value
+    from cosim.analysis.maps import MAX_GRID          # at parse time: the verbs' registration stays light
+    return whole_type(2, MAX_GRID)(text)
 
 
 def _point(P) -> str:

@@ -1,10 +1,9 @@
 """``cosim paper``: reproduce the paper's section V and write the comparison."""
 from __future__ import annotations
 
-import argparse
 import sys
 
-from cosim.cli._common import add_json, print_json
+from cosim.cli._common import add_json, print_json, whole_type
 
 
 def register(subparsers) -> None:
@@ -13,18 +12,11 @@ def register(subparsers) -> None:
                                           "logs, draw figure 4, and write reproduction.md: the paper's numbers "
                                           "beside the project's, with the reason for every difference.")
     p.add_argument("-o", "--output", default="paper", help="output folder (default: ./paper)")
-    p.add_argument("--seeds", type=_whole, default=12,
+    p.add_argument("--seeds", type=whole_type(), default=12,
                    help="runs with a constant measurement error per leg set of Simulation 2, 1 to 1000 (default 12)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     add_json(p)
     p.set_defaults(handler=_paper)
-
-
-def _whole(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
 
 
 def _paper(args) -> int:

@@ -1,10 +1,9 @@
 """Verbs on the sampled-loop model and sweeps: ``cosim predict`` and ``cosim sweep``."""
 from __future__ import annotations
 
-import argparse
 import sys
 
-from cosim.cli._common import add_json, finite_float, print_json, table
+from cosim.cli._common import add_json, finite_float, print_json, table, whole_type
 
 
 def register(subparsers) -> None:
@@ -55,16 +54,6 @@ def _predict(args) -> int:
 
 # -- cosim sweep ------------------------------------------------------------------------------
 
-def _workers(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return n
-
-
 def _register_sweep(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="run a scenario over a grid of values on Dask, against the model",
                               description="Run a sweep file (a base scenario plus [grid] lists and/or [[points]] "
@@ -75,7 +64,7 @@ def _register_sweep(subparsers) -> None:
                                           "(whatever its outcome), 2 on bad input.")
     p.add_argument("sweep", help="sweep file, e.g. scenarios/sweeps/period_latency.toml")
     p.add_argument("-o", "--output", metavar="DIR", help="output directory (default: sweeps/NAME)")
-    p.add_argument("--workers", type=_workers, default=None, metavar="N",
+    p.add_argument("--workers", type=whole_type(1), default=None, metavar="N",
                    help="worker processes of the embedded Dask cluster (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="use a running Dask scheduler (tcp://host:port) and its workers instead")

@@ -53,3 +53,20 @@ def test_ctrl_c_in_the_first_moments_of_a_run(delay_s):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.count("\n") <= 1, err
+
+
+def test_whole_number_options_share_one_type():
+    """--seeds, --workers and --grid: a whole number, in its range where it has one (--grid: maps.MAX_GRID)."""
+    import argparse
+
+    from cosim.analysis.maps import MAX_GRID
+    from cosim.cli._common import whole_type
+    assert whole_type()("-3") == -3 and whole_type(1)("4") == 4 and whole_type(2, MAX_GRID)(str(MAX_GRID)) == MAX_GRID
+    for kind, text, message in ((whole_type(), "2.5", "'2.5' is not a whole number"),
+                                (whole_type(1), "0", "'0' must be at least 1"),
+                                (whole_type(None, 9), "10", "'10' must be at most 9"),
+                                (whole_type(2, MAX_GRID), str(MAX_GRID + 1),
+                                 f"'{MAX_GRID + 1}' must be between 2 and {MAX_GRID}")):
+        with pytest.raises(argparse.ArgumentTypeError) as caught:
+            kind(text)
+        assert str(caught.value) == message
