@@ -68,11 +68,11 @@ def run_sweep(sweep, outdir=None, *, workers: int | None = None, scheduler: str 
     """
     from cosim.outputs import output_dir
     if scheduler is not None and client is None:
-        check_scheduler(scheduler)        # a wrong address is one line before anything is built or written
+        scheduler = check_scheduler(scheduler)   # a wrong address is one line before anything is built or written
     outdir = output_dir(outdir if outdir is not None else default_output(sweep))
     _ensure_fmus(sweep)
     run = run_points(sweep.points, log_dir=outdir / "logs" if logs else None, workers=workers, scheduler=scheduler,
-                     client=client, progress=progress, band=band)
+                     client=client, progress=progress, band=band, scheduler_checked=scheduler is not None)
     table = results.rows(sweep, run.figures, table_dir=outdir)
     table_path = results.write_table(outdir / results.TABLE_NAME, results.columns(sweep), table)
     files = [table_path]

@@ -259,8 +259,11 @@ def check_scheduler(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> str:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None):
+def cluster(workers: int | None = None, scheduler: str | None = None, *, scheduler_checked: bool = False):
     """A Dask client: on an embedded LocalCluster, or connected to ``scheduler``.
+
+    ``scheduler`` is probed first (:func:`check_scheduler`) unless ``scheduler_checked``
+    says the caller did already and passes its normalised address.
 
     Yields (client, ClusterInfo). The embedded cluster has ``workers``
     single-threaded worker processes (default: one per core), no dashboard,
@@ -273,7 +276,8 @@ def cluster(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
     t0 = time.perf_counter()
     if scheduler is not None:
-        scheduler = check_scheduler(scheduler)
+        if not scheduler_checked:
+            scheduler = check_scheduler(scheduler)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except Exception as exc:     # it went away since the check
@@ -330,7 +334,7 @@ class SweepRun:
 
 
 def run_points(points, *, log_dir: Path | None = None, workers: int | None = None, scheduler: str | None = None,
-               client=None, progress=None, band: float = BAND) -> SweepRun:
+               client=None, progress=None, band: float = BAND, scheduler_checked: bool = False) -> SweepRun:
     """Run every point of a sweep on Dask.
 
     Parameters
@@ -339,7 +343,7 @@ def run_points(points, *, log_dir: Path | None = None, workers: int | None = Non
     log_dir : Path, optional
         Write each run's log there as ``point-NNNN.mcap`` (an absolute path is
         passed to the workers).
-    workers, scheduler :
+    workers, scheduler, scheduler_checked :
         The cluster (see :func:`cluster`); ignored when ``client`` is given.
     client : distributed.Client, optional
         Use this client's cluster as it is (tests, benchmarks).
@@ -352,7 +356,7 @@ def run_points(points, *, log_dir: Path | None = None, workers: int | None = Non
         info = ClusterInfo(kind="given", address=client.scheduler.address,
                            workers=len(client.scheduler_info().get("workers", {})), startup_s=0.0)
         return _submit_all(client, info, points, log_dir, progress, band)
-    with cluster(workers, scheduler) as (client, info):
+    with cluster(workers, scheduler, scheduler_checked=scheduler_checked) as (client, info):
         return _submit_all(client, info, points, log_dir, progress, band)
 
 

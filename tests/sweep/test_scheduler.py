@@ -62,3 +62,32 @@ def test_cli_says_one_line_and_leaves_no_client_behind(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "missing port number" in proc.stderr, proc.stderr
     assert not (tmp_path / "out").exists()        # refused before anything was written
+
+
+def test_a_sweep_probes_its_scheduler_once(monkeypatch, tmp_path):
+    """run_sweep checks the address before anything is written and tells run_points it did: one probe."""
+    from distributed import LocalCluster
+
+    from cosim.sweep import run as sweep_run
+    from cosim.sweep import runner, spec
+    probed, real = [], runner.check_scheduler
+
+    def counting(address, *args, **kwargs):
+        probed.append(address)
+        return real(address, *args, **kwargs)
+    monkeypatch.setattr(runner, "check_scheduler", counting)
+    monkeypatch.setattr(sweep_run, "check_scheduler", counting)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
+                      host="127.0.0.1", dashboard_address="127.0.0.1:0") as local:
+        address = local.scheduler_address
+        assert runner.run_points([], scheduler=address).figures == [] and len(probed) == 1
+        assert runner.run_points([], scheduler=address, scheduler_checked=True).figures == [] and len(probed) == 1
+        given = {}
+
+        def run_points(points, **kwargs):
+            given.update(kwargs)
+            raise KeyboardInterrupt          # stop here: what run_sweep passed on is what is checked
+        monkeypatch.setattr(sweep_run, "run_points", run_points)
+        with pytest.raises(KeyboardInterrupt):
+            sweep_run.run_sweep(spec.load(SWEEP), tmp_path / "out", scheduler=address)
+        assert len(probed) == 2 and given["scheduler"] == real(address) and given["scheduler_checked"] is True
