@@ -55,39 +55,54 @@ class PlantTrace(Observer):
     A block observer on the compiled engine (the rows the recorder takes), a
     live one on the Python engine. After the run: ``t`` (n,) s, ``P`` (n, 3) m,
     ``qdot`` (n, 4) rad/s, the initial instant included.
+
+    ``columns`` (output names of the participant) keeps other outputs instead;
+    ``t_ns`` (n,) and ``rows`` (n, len(columns)) are then the trace
+    (``P`` and ``qdot`` are the default columns' slices).
     """
 
-    def __init__(self, participant: str = "plant"):
+    #: the default columns: P[1..3], then qdot[1..4]
+    COLUMNS = tuple(f"P[{j}]" for j in (1, 2, 3)) + tuple(f"qdot[{i}]" for i in range(1, 5))
+
+    def __init__(self, participant: str = "plant", columns=COLUMNS):
         self.participant = participant
+        self.columns = tuple(columns)
         self._times, self._rows = [], []
 
     def start(self, system, t_ns: int) -> None:
         self.system = system
-        self._columns = np.array([system.signal(self.participant, f"P[{j}]") for j in (1, 2, 3)]
-                                 + [system.signal(self.participant, f"qdot[{i}]") for i in range(1, 5)], dtype=np.intp)
+        self._columns = np.array([system.signal(self.participant, name) for name in self.columns], dtype=np.intp)
         self._stride = system.slots[self.participant].stride
 
     def sample(self, t_ns: int, phase: int) -> None:
         if phase % self._stride == 0:
-            self._times.append(np.array([t_ns]))
+            self._times.append(np.array([t_ns], dtype=np.int64))
             self._rows.append(self.system.outputs[self._columns][None, :])
 
     def sample_block(self, t_ns, phases, rows) -> None:
         on = phases % self._stride == 0
-        self._times.append(t_ns[on].copy())
+        self._times.append(np.asarray(t_ns[on], dtype=np.int64))
         self._rows.append(rows[on][:, self._columns])
 
     @property
+    def t_ns(self) -> np.ndarray:
+        return np.concatenate(self._times) if self._times else np.empty(0, dtype=np.int64)
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.concatenate(self._rows) if self._rows else np.empty((0, len(self.columns)))
+
+    @property
     def t(self) -> np.ndarray:
-        return np.concatenate(self._times) * 1e-9 if self._times else np.empty(0)
+        return self.t_ns * 1e-9
 
     @property
     def P(self) -> np.ndarray:
-        return np.concatenate(self._rows)[:, :3] if self._rows else np.empty((0, 3))
+        return self.rows[:, :3]
 
     @property
     def qdot(self) -> np.ndarray:
-        return np.concatenate(self._rows)[:, 3:] if self._rows else np.empty((0, 4))
+        return self.rows[:, 3:]
 
 
 def run_point(scenario, log_path: str | None = None, band: float = BAND) -> dict:
@@ -244,8 +259,11 @@ def check_scheduler(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> str:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None):
+def cluster(workers: int | None = None, scheduler: str | None = None, *, scheduler_checked: bool = False):
     """A Dask client: on an embedded LocalCluster, or connected to ``scheduler``.
+
+    ``scheduler`` is probed first (:func:`check_scheduler`) unless ``scheduler_checked``
+    says the caller did already and passes its normalised address.
 
     Yields (client, ClusterInfo). The embedded cluster has ``workers``
     single-threaded worker processes (default: one per core), no dashboard,
@@ -258,7 +276,8 @@ def cluster(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
     t0 = time.perf_counter()
     if scheduler is not None:
-        scheduler = check_scheduler(scheduler)
+        if not scheduler_checked:
+            scheduler = check_scheduler(scheduler)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except Exception as exc:     # it went away since the check
@@ -315,7 +334,7 @@ class SweepRun:
 
 
 def run_points(points, *, log_dir: Path | None = None, workers: int | None = None, scheduler: str | None = None,
-               client=None, progress=None, band: float = BAND) -> SweepRun:
+               client=None, progress=None, band: float = BAND, scheduler_checked: bool = False) -> SweepRun:
     """Run every point of a sweep on Dask.
 
     Parameters
@@ -324,7 +343,7 @@ def run_points(points, *, log_dir: Path | None = None, workers: int | None = Non
     log_dir : Path, optional
         Write each run's log there as ``point-NNNN.mcap`` (an absolute path is
         passed to the workers).
-    workers, scheduler :
+    workers, scheduler, scheduler_checked :
         The cluster (see :func:`cluster`); ignored when ``client`` is given.
     client : distributed.Client, optional
         Use this client's cluster as it is (tests, benchmarks).
@@ -337,7 +356,7 @@ def run_points(points, *, log_dir: Path | None = None, workers: int | None = Non
         info = ClusterInfo(kind="given", address=client.scheduler.address,
                            workers=len(client.scheduler_info().get("workers", {})), startup_s=0.0)
         return _submit_all(client, info, points, log_dir, progress, band)
-    with cluster(workers, scheduler) as (client, info):
+    with cluster(workers, scheduler, scheduler_checked=scheduler_checked) as (client, info):
         return _submit_all(client, info, points, log_dir, progress, band)
 
 
