@@ -130,7 +130,7 @@ class Range:
         try:
             v = float(value)
         except OverflowError:          # an integer beyond the floats
-            v = math.copysign(math.inf, value)
+            v = math.inf if value > 0 else -math.inf
         if not self.contains(v):
             raise error(f"{label} must be {self.describe()}, got {self._shown(v)}")
         return v

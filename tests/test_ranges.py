@@ -60,3 +60,9 @@ def test_the_ranges_of_select_legs_and_predict_are_here():
                                          "got 100 % of the period$"):
         stability_limit(5.0, 1.0)
     assert ranges.PREDICTION_HORIZON.check(1.0) == 1.0 and ranges.LATENCY_FRACTION.check(0.0) == 0.0
+
+
+@pytest.mark.parametrize("value, shown", [(10 ** 400, "infinity"), (-10 ** 400, "-infinity")])
+def test_an_integer_beyond_the_floats_is_out_of_range_not_an_overflow(value, shown):
+    with pytest.raises(InputError, match=rf"got {shown} 1/s"):
+        ranges.GAIN.check(value)
