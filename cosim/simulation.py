@@ -133,13 +133,33 @@ def measurement_parameters(s: Scenario) -> dict:
     return {"kind": KINDS[s.noise_kind], "angle": math.radians(s.noise_angle_deg), "seed": s.noise_seed}
 
 
-def limits(s: Scenario) -> list[Bound]:
-    """The scenario's ``[limits]`` as bounds of the divergence monitor."""
-    out = []
-    for name, (low, high, what) in s.limits.items():
-        participant, output = name.split(".", 1)
-        out.append(Bound(participant, output, low, high, what))
-    return out
+def bounds(limits: dict) -> list[Bound]:
+    """A ``[limits]`` table (``"participant.output": (low, high, what)``, as scenarios and system files
+    hold it) as bounds of the divergence monitor."""
+    return [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in limits.items()]
+
+
+def fmu_attachments(participants) -> list[tuple[str, str, bytes]]:
+    """The modelDescription.xml of every FMU participant, as log attachments."""
+    return [(f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml())
+            for p in participants if hasattr(p, "model_description_xml")]
+
+
+def recorder_for(log_path, *, metadata: dict, attachments, scene, live, pace, scene_rate_hz: float = 30.0):
+    """The run's recorder: batches as long as the pace allows, and a live session's channels fed from it."""
+    from cosim.live.pacing import batch_s
+    from cosim.recording.recorder import Recorder
+    return Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene, scene_rate_hz=scene_rate_hz,
+                    tee=live, batch_s=batch_s(pace, 0.05))
+
+
+def pacers(pace) -> list:
+    """The observer that holds the run to ``pace`` times wall-clock speed; last, after the recorder: a batch
+    goes out, then the pacer waits (none when unpaced)."""
+    if pace is None:
+        return []
+    from cosim.live.pacing import Pacer
+    return [Pacer(pace)]
 
 
 def check_run_options(*, record: bool, log_path, live=None, pace: float | None = None):
@@ -224,16 +244,15 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
 
     # every 10 ms: a divergence is caught within a few periods, at a tenth of the cost of every
     # sample; a NaN reaching an FMU is an error there at once anyway
-    observers = [DivergenceMonitor(limits(s), every_ns=max(s.period_ns, 10_000_000))]
+    observers = [DivergenceMonitor(bounds(s.limits), every_ns=max(s.period_ns, 10_000_000))]
     manipulators = []
     if s.fault:
         f = s.fault
         manipulators.append(InputFault(str(f["target"]), str(f["input"]), int(round(float(f["time"]) * 1e9)),
                                        float(f.get("value", math.nan)), str(f.get("mode", "set"))))
     if record:
-        from cosim.recording.recorder import Recorder, scene_of
-        attachments = [(f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml())
-                       for p in (plant, measurement, controller) if hasattr(p, "model_description_xml")]
+        from cosim.recording.recorder import scene_of
+        attachments = fmu_attachments((plant, measurement, controller))
         if s.source:
             attachments.insert(0, ("scenario.toml", "application/toml", s.source.encode()))
         metadata = {"scenario": s.as_dict()}
@@ -241,17 +260,14 @@ def build(s: Scenario, *, record: bool = True, output: str | Path | None = None,
             metadata["camera"] = camera.describe()
         if manipulators:
             metadata["faults"] = {f"fault{i}": m.describe() for i, m in enumerate(manipulators)}
-        from cosim.live.pacing import batch_s
-        recorder = Recorder(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
-                            scene_rate_hz=s.scene_rate, tee=live, batch_s=batch_s(pace, 0.05))
+        recorder = recorder_for(log_path, metadata=metadata, attachments=attachments, scene=scene_of(plant),
+                                live=live, pace=pace, scene_rate_hz=s.scene_rate)
         if camera is not None and camera.image_rate_hz:
             observers.append(camera_system.image_observer(s, camera, recorder))   # it writes through the recorder
         observers.append(recorder)
         if live is not None:
             _take_client_input(s, live, recorder, reference, (plant, measurement, controller), pace)
-    if pace is not None:
-        from cosim.live.pacing import Pacer
-        observers.append(Pacer(pace))     # after the recorder: a batch goes out, then the pacer waits
+    observers += pacers(pace)
     return system, observers, manipulators, log_path
 
 

@@ -54,7 +54,7 @@ import numpy as np
 
 from cosim import ranges
 from cosim.errors import InputError, ScenarioError
-from cosim.simulation import RunOutcome, check_run_options
+from cosim.simulation import RunOutcome, bounds, check_run_options, fmu_attachments, pacers, recorder_for
 
 _TOP = ("duration", "output", "engine", "algorithm", "master_step", "connections", "limits", "participants")
 _KINDS = ("fmu", "constant", "table")
@@ -298,16 +298,10 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
     ``pace``: as for :func:`run`.
     """
     from cosim.master import Execution
-    from cosim.master.monitor import Bound, DivergenceMonitor
-    try:
+    from cosim.master.monitor import DivergenceMonitor
+    try:        # anything refused here ends the run before it starts: the FMUs are freed
         log, pace = check_run_options(record=record, log_path=Path(output) if output else settings["output"],
                                       live=live, pace=pace)
-    except InputError:
-        for p in system.participants:
-            p.terminate()
-        raise
-    bounds = [Bound(*name.split(".", 1), low, high, what) for name, (low, high, what) in settings["limits"].items()]
-    try:
         duration_ns, step_ns = settings["duration_ns"], system.master_step_ns
         if max_duration_s is not None and duration_ns > max_duration_s * 1e9:
             key = settings.get("duration_key", "duration")
@@ -319,33 +313,22 @@ def execute(system, settings: dict, *, source, files=(), record: bool = True, ou
             raise ScenarioError(f"{key} = {duration_ns * 1e-9:.9g} s is not a whole number of master steps of "
                                 f"{step_ns * 1e-9:.9g} s; use {n * step_ns * 1e-9:.9g} or "
                                 f"{(n + 1) * step_ns * 1e-9:.9g}")
-        observers = [DivergenceMonitor(bounds, every_ns=max(system.master_step_ns, 10_000_000))]
-        for b in bounds:
+        limits = bounds(settings["limits"])
+        for b in limits:
             system.signal(b.participant, b.output)        # a misspelt limit is bad input, before the run
+        observers = [DivergenceMonitor(limits, every_ns=max(system.master_step_ns, 10_000_000))]
+        if record:
+            from cosim.recording.recorder import scene_of
+            scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
+            metadata = {"system": {"file": str(source), "duration_ns": settings["duration_ns"],
+                                   "engine": settings["engine"]}}
+            observers.append(recorder_for(log, metadata=metadata, attachments=list(files) + fmu_attachments(
+                system.participants), scene=scene, live=live, pace=pace))
     except InputError:
         for p in system.participants:
             p.terminate()
         raise
-    if record:
-        from cosim.recording.recorder import Recorder, scene_of
-        attachments = list(files)
-        for p in system.participants:
-            if hasattr(p, "model_description_xml"):
-                attachments.append((f"{p.name}/modelDescription.xml", "application/xml", p.model_description_xml()))
-        scene = next((sc for sc in map(scene_of, system.participants) if sc is not None), None)
-        metadata = {"system": {"file": str(source), "duration_ns": settings["duration_ns"],
-                               "engine": settings["engine"]}}
-        from cosim.live.pacing import batch_s
-        try:
-            observers.append(Recorder(log, metadata=metadata, attachments=attachments, scene=scene, tee=live,
-                                      batch_s=batch_s(pace, 0.05)))
-        except InputError:
-            for p in system.participants:
-                p.terminate()
-            raise
-    if pace is not None:
-        from cosim.live.pacing import Pacer
-        observers.append(Pacer(pace))
+    observers += pacers(pace)
     execution = Execution(system, observers, progress=progress, engine=settings["engine"])
     result = execution.run(settings["duration_ns"])
     finals = {p.name: dict(zip([port.name for port in p.outputs], final_values(system, p)))
