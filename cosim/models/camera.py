@@ -66,10 +66,9 @@ def default_cameras() -> tuple:
     return tuple(rig[:MAX_CAMERAS])
 
 
-def camera_parameters(rig, *, assumed=None) -> dict:
-    """FMU parameters of a rig (cameras with their poses and intrinsics, as cosim.kinematics.camera.Camera),
-    and with ``assumed`` (a rig of the same length: the cameras the measurement believes in) the
-    calibration errors between them. Unused camera slots keep their start values."""
+def camera_parameters(rig) -> dict:
+    """FMU parameters of a rig (cameras with their poses and intrinsics, as cosim.kinematics.camera.Camera).
+    Unused camera slots keep their start values."""
     rig = cm.as_rig(rig)
     if len(rig) > MAX_CAMERAS:
         from cosim.errors import InputError
@@ -86,31 +85,7 @@ def camera_parameters(rig, *, assumed=None) -> dict:
         out[f"pixel_size[{n}]"] = float(intr.pixel_size_m)
         out[f"resolution[{n},1]"], out[f"resolution[{n},2]"] = (int(v) for v in intr.resolution_px)
         out[f"principal_point[{n},1]"], out[f"principal_point[{n},2]"] = (float(v) for v in intr.principal_point_px)
-        if assumed is not None:
-            other = cm.as_rig(assumed)[k]
-            dp = other.position_m - cam.position_m
-            # R_assumed = R_seen exp([w]x): w in the camera frame
-            dR = cam.R_base_cam.T @ other.R_base_cam
-            w = _rotation_vector(dR)
-            for a in range(3):
-                out[f"calibration_position_error[{n},{a + 1}]"] = float(dp[a])
-                out[f"calibration_rotation_error[{n},{a + 1}]"] = float(w[a])
-            # the focal length error is measured in the seen camera's pixels
-            out[f"calibration_focal_length_error[{n}]"] = float(other.intrinsics.f_px * intr.pixel_size_m
-                                                                 - intr.focal_length_m)
-            for a in range(2):
-                out[f"calibration_principal_point_error[{n},{a + 1}]"] = float(
-                    other.intrinsics.principal_point_px[a] - intr.principal_point_px[a])
     return out
-
-
-def _rotation_vector(R) -> np.ndarray:
-    R = np.asarray(R, dtype=float)
-    angle = math.acos(max(-1.0, min(1.0, (np.trace(R) - 1) / 2)))
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if angle < 1e-12:
-        return axis / 2
-    return axis * angle / (2 * math.sin(angle))
 
 
 def _camera_description(text):
