@@ -55,6 +55,8 @@ from cosim.kinematics.camera_accuracy import camera_leg_covariance, equivalent_c
 SIM1_START, SIM1_GOAL = (0.1, 0.04, -0.93), (0.0, -0.25, -0.7)
 SIM2_GOAL = (0.0, -0.3, -0.85)
 LEG_SETS = ((1, 2), (1, 3), (1, 2, 3, 4))
+#: the key of all four legs in a RigResult's per-leg-set scores
+ALL_LEGS = format_legs(LEG_SETS[-1])
 TARGET_M = cm.DEFAULT_RIG_TARGET_M
 STUDY_RESOLUTION = (640, 480)
 RESOLUTIONS = ((640, 480), (1280, 960), (2048, 1536), (4096, 3072))
@@ -193,14 +195,9 @@ def evaluate_rig(rig, poses, edge: cm.EdgeModel, rod_radius_m: float, arm_radius
     return res
 
 
-def _all_legs(r: RigResult) -> str:
-    return format_legs(LEG_SETS[-1])
-
-
 def _score(r: RigResult) -> float:
     """The objective: worst direction error over all four legs and the study poses (inf if any is unseen)."""
-    key = _all_legs(r)
-    return r.worst_std_deg[key] if r.visible_all[key] else math.inf
+    return r.worst_std_deg[ALL_LEGS] if r.visible_all[ALL_LEGS] else math.inf
 
 
 @dataclass
@@ -300,8 +297,7 @@ def recommend(results) -> tuple[RigResult, str]:
     direction error. If none reaches 0.01 deg: the smallest worst direction error among those that see everything.
     """
     def reaches(r):
-        key = _all_legs(r)
-        return r.visible_all[key] and r.goal_cone_deg[key] <= math.degrees(PAPER_PHI_RAD)
+        return r.visible_all[ALL_LEGS] and r.goal_cone_deg[ALL_LEGS] <= math.degrees(PAPER_PHI_RAD)
     candidates = [r for r in results if r.sweep in ("single", "pair", "count", "resolution")]
     ok = [r for r in candidates if reaches(r)]
     if ok:

@@ -66,6 +66,7 @@ Per-leg arrays have the leg on axis -2 (0-based: leg 1 is index 0) and rods
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -86,6 +87,24 @@ VISIBLE, INSIDE, END_ON, BEHIND, OUTSIDE, TOO_THIN, OCCLUDED, TOO_FEW = range(8)
 VISIBILITY = ("visible", "camera inside the rod's cylinder", "seen end-on", "behind the camera",
               "outside the image", "narrower than the edge detector resolves", "hidden by another part",
               "too few edge points in the image")
+
+
+def _resolution(value, shape_error: bool = True) -> tuple[int, int]:
+    """(width, height) in px from ``value``, or InputError unless they are two whole numbers >= 2.
+
+    ``shape_error``: a ``value`` that is not two numbers gets its own message (else the common one).
+    """
+    try:
+        w, h = (int(v) for v in value)
+        whole = all(float(v) == int(v) for v in value)
+    except (TypeError, ValueError):
+        if shape_error:
+            raise InputError(f"camera intrinsics: resolution_px must be (width, height) in px, "
+                             f"got {value!r}") from None
+        whole = False
+    if not whole or w < 2 or h < 2:
+        raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), got {value!r}")
+    return w, h
 
 
 # -- the camera ---------------------------------------------------------------------------------------
@@ -115,15 +134,7 @@ class Intrinsics:
             value = getattr(self, name)
             if isinstance(value, bool) or not (math.isfinite(value) and value > 0):
                 raise InputError(f"camera intrinsics: {name} must be a positive length in m, got {value!r}")
-        try:
-            w, h = (int(v) for v in self.resolution_px)
-            whole = all(float(v) == int(v) for v in self.resolution_px)
-        except (TypeError, ValueError):
-            raise InputError(f"camera intrinsics: resolution_px must be (width, height) in px, "
-                             f"got {self.resolution_px!r}") from None
-        if not whole or w < 2 or h < 2:
-            raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), "
-                             f"got {self.resolution_px!r}")
+        w, h = _resolution(self.resolution_px)
         object.__setattr__(self, "resolution_px", (w, h))
         pp = ((w - 1) / 2, (h - 1) / 2) if self.principal_point_px is None else self.principal_point_px
         try:
@@ -142,14 +153,7 @@ class Intrinsics:
             raise InputError(f"camera field of view must be in (0, 180) degrees, got {math.degrees(fov_rad)!r}")
         if axis not in ("horizontal", "vertical"):
             raise InputError(f"field-of-view axis must be 'horizontal' or 'vertical', got {axis!r}")
-        try:
-            w, h = (int(v) for v in resolution_px)
-            whole = all(float(v) == int(v) for v in resolution_px)
-        except (TypeError, ValueError):
-            whole = False
-        if not whole or w < 2 or h < 2:
-            raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), "
-                             f"got {resolution_px!r}")
+        w, h = _resolution(resolution_px, shape_error=False)
         span = w if axis == "horizontal" else h
         f_px = 0.5 * span / math.tan(0.5 * fov_rad)
         return cls(focal_length_m=f_px * pixel_size_m, pixel_size_m=pixel_size_m, resolution_px=(w, h))
@@ -179,10 +183,7 @@ class Intrinsics:
         return np.array([[f, 0.0, cu], [0.0, f, cv], [0.0, 0.0, 1.0]])
 
     def replace(self, **changes) -> "Intrinsics":
-        values = dict(focal_length_m=self.focal_length_m, pixel_size_m=self.pixel_size_m,
-                      resolution_px=self.resolution_px, principal_point_px=self.principal_point_px)
-        values.update(changes)
-        return Intrinsics(**values)
+        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         return {"focal_length_m": self.focal_length_m, "pixel_size_m": self.pixel_size_m,
@@ -249,10 +250,7 @@ class Camera:
                    name=name)
 
     def replace(self, **changes) -> "Camera":
-        values = dict(position_m=self.position_m, R_base_cam=self.R_base_cam, intrinsics=self.intrinsics,
-                      name=self.name)
-        values.update(changes)
-        return Camera(**values)
+        return dataclasses.replace(self, **changes)
 
     def to_camera(self, X) -> np.ndarray:
         """Camera coordinates (..., 3) of base-frame points X (..., 3) (m)."""
@@ -286,21 +284,6 @@ class Camera:
     def as_dict(self) -> dict:
         return {"name": self.name, "position_m": self.position_m.tolist(), "R_base_cam": self.R_base_cam.tolist(),
                 "intrinsics": self.intrinsics.as_dict()}
-
-
-def ring_camera(azimuth_rad: float, elevation_rad: float, distance_m: float, target_m, intrinsics: Intrinsics,
-                name: str = "camera") -> Camera:
-    """A camera at ``distance_m`` from ``target_m``, seen from it at azimuth (about z, from x) and
-    elevation (above the horizontal), looking at it with the base z up the image."""
-    if not (math.isfinite(distance_m) and distance_m > 0):
-        raise InputError(f"camera {name}: distance must be positive in m, got {distance_m!r}")
-    if not abs(elevation_rad) < math.pi / 2:
-        raise InputError(f"camera {name}: elevation must be within (-90, 90) degrees, got "
-                         f"{math.degrees(elevation_rad)!r}")
-    ce = math.cos(elevation_rad)
-    offset = distance_m * np.array([ce * math.cos(azimuth_rad), ce * math.sin(azimuth_rad), math.sin(elevation_rad)])
-    target = np.asarray(target_m, dtype=float)
-    return Camera.look_at(target + offset, target, intrinsics, name=name)
 
 
 #: the camera study's recommendation (cosim.analysis.camera_study; reasons in docs/camera.md): two cameras on
@@ -648,8 +631,7 @@ class EdgeModel:
         return math.sqrt(self.sigma_px ** 2 + self.quantisation_px ** 2 / 12.0)
 
     def replace(self, **changes) -> "EdgeModel":
-        from dataclasses import replace
-        return replace(self, **changes)
+        return dataclasses.replace(self, **changes)
 
 
 # -- the Quattro's rods and what may hide them ----------------------------------------------------------

@@ -523,3 +523,24 @@ def test_the_occlusion_test_agrees_with_the_general_segment_distance():
     only_arm = cm.Occluders(segments=occ.segments[arm:arm + 1], radii=occ.radii[arm:arm + 1],
                             rod_index=occ.rod_index[arm:arm + 1])
     assert cm.occluded(c, X[None], only_arm, -1)[0] and not cm.occluded(c, 2 * c - X[None], only_arm, -1)[0]
+
+
+def test_replace_keeps_the_other_fields_and_validates_the_new_ones():
+    intr = cm.Intrinsics.from_fov(math.radians(60), (800, 600))
+    moved = intr.replace(principal_point_px=(401.0, 300.5))
+    assert (moved.focal_length_m, moved.pixel_size_m, moved.resolution_px) == \
+        (intr.focal_length_m, intr.pixel_size_m, intr.resolution_px)
+    assert moved.principal_point_px == (401.0, 300.5)
+    with pytest.raises(InputError, match="resolution_px must be two whole"):
+        intr.replace(resolution_px=(800, 1))
+    with pytest.raises(InputError, match=r"resolution_px must be \(width, height\)"):
+        intr.replace(resolution_px=800)
+    with pytest.raises(InputError, match="resolution_px must be two whole"):
+        cm.Intrinsics.from_fov(math.radians(60), 800)
+    cam = cm.Camera.look_at([1.8, 0.0, -0.5], [0.0, 0.0, -0.6], intr, name="a")
+    other = cam.replace(intrinsics=moved)
+    assert other.name == "a" and other.intrinsics is moved
+    np.testing.assert_array_equal(other.position_m, cam.position_m)
+    np.testing.assert_array_equal(other.R_base_cam, cam.R_base_cam)
+    with pytest.raises(InputError, match="rotation matrix"):
+        cam.replace(R_base_cam=np.diag([1.0, 1.0, -1.0]))
