@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, parse_legs
-from cosim.kinematics.jacobians import interaction_matrices, stack
+from cosim.kinematics.jacobians import interaction_matrices, stack, tangent_basis
 from cosim.kinematics.quattro import inverse_kinematics, leg_directions
 from cosim.ranges import CONE_HALF_ANGLE
 
@@ -94,17 +94,6 @@ def _value_grad_hess(Q6, d):
     return f, grad, hess
 
 
-def _tangent_basis(d):
-    """Two unit vectors spanning the plane normal to each d (n, 3): t1, t2 each (n, 3)."""
-    a = np.zeros_like(d)
-    use_y = np.abs(d[:, 0]) > 0.9
-    a[:, 0] = np.where(use_y, 0.0, 1.0)
-    a[:, 1] = np.where(use_y, 1.0, 0.0)
-    t1 = a - np.sum(a * d, axis=-1, keepdims=True) * d
-    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    return t1, np.cross(d, t1)
-
-
 def _quad(h6, a, b):
     """a^T H b for symmetric H given as 6 components; a, b (n, 3) -> (n,)."""
     return (h6[:, 0] * a[:, 0] * b[:, 0] + h6[:, 1] * a[:, 1] * b[:, 1] + h6[:, 2] * a[:, 2] * b[:, 2]
@@ -119,7 +108,8 @@ def _newton_polish(Q6, d):
     for _ in range(_MAX_ITER):
         Qa, da = Q6[active], d[active]
         fa, grad, hess = _value_grad_hess(Qa, da)
-        t1, t2 = _tangent_basis(da)
+        T = tangent_basis(da)
+        t1, t2 = T[..., 0], T[..., 1]
         g1, g2 = np.sum(t1 * grad, -1), np.sum(t2 * grad, -1)
         moving = np.hypot(g1, g2) > _REL_TOL * fa
         # Riemannian Hessian on the sphere: T^T H T - (d . grad) I

@@ -74,7 +74,7 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, N_LEGS, Geometry
-from cosim.kinematics.jacobians import skew
+from cosim.kinematics.jacobians import skew, tangent_basis
 from cosim.kinematics.quattro import inverse_kinematics, leg_points
 
 #: a common industrial sensor's pixel pitch; only f / pixel size enters the geometry
@@ -1141,17 +1141,6 @@ def rod_direction_covariance(camera: Camera, B, C, radius_m: float, edge: EdgeMo
 
 
 # -- fusion -------------------------------------------------------------------------------------------------
-def tangent_basis(u) -> np.ndarray:
-    """Two unit vectors (..., 3, 2) spanning the plane normal to each unit u (..., 3)."""
-    u = np.asarray(u, dtype=float)
-    a = np.zeros_like(u)
-    use_y = np.abs(u[..., 0]) > 0.9
-    a[..., 0] = np.where(use_y, 0.0, 1.0)
-    a[..., 1] = np.where(use_y, 1.0, 0.0)
-    t1 = _unit(a - np.sum(a * u, axis=-1, keepdims=True) * u)
-    return np.stack([t1, np.cross(u, t1)], axis=-1)
-
-
 def fuse_directions(u, cov, valid):
     """Information-weighted mean of k measurements of one direction.
 

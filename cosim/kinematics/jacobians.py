@@ -38,6 +38,18 @@ def skew(w) -> np.ndarray:
     ], axis=-2)
 
 
+def tangent_basis(u) -> np.ndarray:
+    """Two unit vectors (..., 3, 2) spanning the plane normal to each unit u (..., 3)."""
+    u = np.asarray(u, dtype=float)
+    a = np.zeros_like(u)
+    use_y = np.abs(u[..., 0]) > 0.9
+    a[..., 0] = np.where(use_y, 0.0, 1.0)
+    a[..., 1] = np.where(use_y, 1.0, 0.0)
+    t1 = a - np.sum(a * u, axis=-1, keepdims=True) * u
+    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
+    return np.stack([t1, np.cross(u, t1)], axis=-1)
+
+
 def _state(P, q, u, geometry):
     if q is None:
         q = inverse_kinematics(P, geometry)
