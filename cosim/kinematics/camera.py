@@ -1011,6 +1011,32 @@ def add_edge_noise(points, edge: EdgeModel, rng=None, std_normal=None, draws: in
     return out
 
 
+def _fit_rod(camera: Camera, points):
+    """Lines (..., 2, 3), their interpretation planes (..., 2, 3) and the direction u (..., 3) from a
+    rod's two lines of edge points (two (..., n_j, 2) arrays, px, ordered from the rod's B end)."""
+    lines = np.stack([fit_line(p) for p in points], axis=-2)
+    planes = line_to_plane(camera, lines)
+    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
+    u = direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    return lines, planes, u
+
+
+def _chain_jacobians(camera: Camera, lines, planes, u):
+    """d n_j / d l_j and d u / d n_j (each (..., 2, 3, 3)) at lines, their planes and the direction u."""
+    Jn = line_to_plane_jacobian(camera, lines)
+    Ju = np.stack(direction_jacobians(planes[..., 0, :], planes[..., 1, :], u), axis=-3)
+    return Jn, Ju
+
+
+def _direction_covariance(camera: Camera, lines, planes, u, line_cov):
+    """First-order covariance (..., 3, 3) of u and the planes' normals' covariances (..., 2, 3, 3)
+    from the lines' covariances line_cov (..., 2, 3, 3)."""
+    Jn, Ju = _chain_jacobians(camera, lines, planes, u)
+    Cn = Jn @ line_cov @ np.swapaxes(Jn, -1, -2)
+    cov = (Ju @ Cn @ np.swapaxes(Ju, -1, -2)).sum(axis=-3)
+    return cov, Cn
+
+
 def measure_from_edges(camera: Camera, points):
     """Direction and its first-order covariance from a rod's two lines of edge points.
 
@@ -1019,15 +1045,9 @@ def measure_from_edges(camera: Camera, points):
     evaluated at the measurement), lines (..., 2, 3), planes (..., 2, 3) and
     plane_cov_unit (..., 2, 3, 3), the planes' normals' covariances per unit sigma_n^2.
     """
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    planes = line_to_plane(camera, lines)
-    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
-    u = direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    lines, planes, u = _fit_rod(camera, points)
     Cl = np.stack([line_covariance_from_points(p, 1.0) for p in points], axis=-3)     # (..., 2, 3, 3)
-    Jn = line_to_plane_jacobian(camera, lines)
-    Cn = Jn @ Cl @ np.swapaxes(Jn, -1, -2)
-    Ju1, Ju2 = direction_jacobians(planes[..., 0, :], planes[..., 1, :], u)
-    cov = Ju1 @ Cn[..., 0, :, :] @ np.swapaxes(Ju1, -1, -2) + Ju2 @ Cn[..., 1, :, :] @ np.swapaxes(Ju2, -1, -2)
+    cov, Cn = _direction_covariance(camera, lines, planes, u, Cl)
     return u, cov, lines, planes, Cn
 
 
@@ -1036,39 +1056,29 @@ def direction_from_points(camera: Camera, points) -> np.ndarray:
 
     points: two arrays (..., n_j, 2) (px), ordered from the rod's B end. Returns u (..., 3).
     """
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    planes = line_to_plane(camera, lines)
-    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
-    return direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    return _fit_rod(camera, points)[2]
 
 
 def direction_line_jacobians(camera: Camera, lines, u):
     """d u / d l_j (..., 2, 3, 3) of the direction with respect to each fitted image line (lines (..., 2, 3))."""
     lines = np.asarray(lines, dtype=float)
-    planes = line_to_plane(camera, lines)
-    Jn = line_to_plane_jacobian(camera, lines)                 # (..., 2, 3, 3)
-    Ju1, Ju2 = direction_jacobians(planes[..., 0, :], planes[..., 1, :], u)
-    return np.stack([Ju1 @ Jn[..., 0, :, :], Ju2 @ Jn[..., 1, :, :]], axis=-3)
+    Jn, Ju = _chain_jacobians(camera, lines, line_to_plane(camera, lines), u)
+    return Ju @ Jn
 
 
 def direction_point_jacobian(camera: Camera, points, u=None) -> list:
     """d u / d p_k of :func:`direction_from_points`: for each line j an (..., n_j, 3, 2) array."""
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    if u is None:
-        u = direction_from_points(camera, points)
-    Jl = direction_line_jacobians(camera, lines, u)
+    lines, planes, u_fit = _fit_rod(camera, points)
+    Jn, Ju = _chain_jacobians(camera, lines, planes, u_fit if u is None else u)
+    Jl = Ju @ Jn
     return [np.einsum("...ab,...kbc->...kac", Jl[..., j, :, :], fit_line_jacobian(points[j])) for j in range(2)]
 
 
 def rod_covariance_at(camera: Camera, points, lines, u, sigma_n_px: float) -> np.ndarray:
     """First-order covariance (..., 3, 3) of a rod's direction from its edge points (two (..., n_j, 2) arrays)."""
-    Jl = direction_line_jacobians(camera, lines, u)
-    cov = 0.0
-    for j in range(2):
-        Cl = line_covariance_from_points(points[j], sigma_n_px)
-        Jj = Jl[..., j, :, :]
-        cov = cov + Jj @ Cl @ np.swapaxes(Jj, -1, -2)
-    return cov
+    lines = np.asarray(lines, dtype=float)
+    Cl = np.stack([line_covariance_from_points(p, sigma_n_px) for p in points], axis=-3)
+    return _direction_covariance(camera, lines, line_to_plane(camera, lines), u, Cl)[0]
 
 
 # -- first order without sampling: many rods at once ----------------------------------------------------
@@ -1132,10 +1142,7 @@ def rod_direction_covariance(camera: Camera, B, C, radius_m: float, edge: EdgeMo
     u = _unit(np.asarray(C, dtype=float) - np.asarray(B, dtype=float))
     u = np.broadcast_to(u, shape + (3,))
     with np.errstate(invalid="ignore", divide="ignore"):
-        Jn = line_to_plane_jacobian(camera, geo.lines)                         # (..., 2, 3, 3)
-        Ju1, Ju2 = direction_jacobians(geo.planes[..., 0, :], geo.planes[..., 1, :], u)
-        J1, J2 = Ju1 @ Jn[..., 0, :, :], Ju2 @ Jn[..., 1, :, :]
-        cov = J1 @ Cl[..., 0, :, :] @ np.swapaxes(J1, -1, -2) + J2 @ Cl[..., 1, :, :] @ np.swapaxes(J2, -1, -2)
+        cov, _ = _direction_covariance(camera, geo.lines, geo.planes, u, Cl)
     cov = np.where((status == VISIBLE)[..., None, None], cov, np.nan)
     return cov, status
 
