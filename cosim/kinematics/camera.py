@@ -1148,6 +1148,24 @@ def rod_direction_covariance(camera: Camera, B, C, radius_m: float, edge: EdgeMo
 
 
 # -- fusion -------------------------------------------------------------------------------------------------
+def _inv2(M):
+    """Inverses (..., 2, 2) of symmetric 2 x 2 matrices M (..., 2, 2), and their determinants (...)
+    (inf or NaN where a determinant is 0: callers test det > 0)."""
+    a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
+    det = a * c - b * b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
+    return inv, det
+
+
+def _tangent_information(T, cov, valid):
+    """The information (..., k, 2, 2) of k direction measurements with covariances cov (..., k, 3, 3), on
+    the plane spanned by T (..., 3, 2): (T^T cov_k T)^-1, 0 where not valid or singular."""
+    Tk = T[..., None, :, :]
+    inv, det = _inv2(np.swapaxes(Tk, -1, -2) @ np.where(valid[..., None, None], cov, 0.0) @ Tk)
+    return np.where((valid & (det > 0))[..., None, None], inv, 0.0)
+
+
 def fuse_directions(u, cov, valid):
     """Information-weighted mean of k measurements of one direction.
 
@@ -1182,22 +1200,12 @@ def fuse_directions(u, cov, valid):
     ok = valid.any(axis=-1)
     u0 = np.where(ok[..., None], u0, np.array([0.0, 0.0, 1.0]))
     T = tangent_basis(u0)                                                   # (..., 3, 2)
-    Tk = T[..., None, :, :]
-    Ck = np.swapaxes(Tk, -1, -2) @ cov_all @ Tk                             # (..., k, 2, 2)
-    a, b, c = Ck[..., 0, 0], Ck[..., 0, 1], Ck[..., 1, 1]
-    det = a * c - b * b
-    good = valid & (det > 0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
-    inv = np.where(good[..., None, None], inv, 0.0)
+    inv = _tangent_information(T, cov_all, valid)                           # (..., k, 2, 2)
     delta = np.einsum("...ji,...kj->...ki", T, u0_all)                       # (..., k, 2)
-    info = inv.sum(axis=-3)
     rhs = np.einsum("...kij,...kj->...i", inv, delta)
-    a, b, c = info[..., 0, 0], info[..., 0, 1], info[..., 1, 1]
-    det = a * c - b * b
+    info_inv, det = _inv2(inv.sum(axis=-3))
     ok = ok & (det > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        info_inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
         d = np.einsum("...ij,...j->...i", info_inv, rhs)
         fused = _unit(u0 + np.einsum("...ij,...j->...i", T, d))
         cov_f = T @ info_inv @ np.swapaxes(T, -1, -2)
@@ -1250,12 +1258,9 @@ def fuse_planes(planes, plane_cov, valid, sign_ref, iterations: int = 3):
         u = np.linalg.eigh(A)[1][..., 0]
     u = np.where((np.sum(u * np.asarray(sign_ref, dtype=float), axis=-1) < 0)[..., None], -u, u)
     T = tangent_basis(u)
-    H = np.swapaxes(T, -1, -2) @ A @ T
-    a, b, c = H[..., 0, 0], H[..., 0, 1], H[..., 1, 1]
-    det = a * c - b * b
+    inv, det = _inv2(np.swapaxes(T, -1, -2) @ A @ T)
     ok = ok & (det > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
         cov = T @ inv @ np.swapaxes(T, -1, -2)
     return (np.where(ok[..., None], u, np.nan), np.where(ok[..., None, None], cov, np.nan), ok)
 
@@ -1399,6 +1404,11 @@ def _leg_covariance_block(rig, rods, radius_m, edge, occ, stations):
         stats.append(s)
     cov_all = np.concatenate(covs, axis=-3)                                  # (n, 4, n_cam*2, 3, 3)
     valid = np.concatenate([s == VISIBLE for s in stats], axis=-1)          # (n, 4, n_cam*2)
-    u = np.broadcast_to(_unit(C[..., 0, :] - B[..., 0, :])[..., None, :], valid.shape + (3,))
-    _, cov, ok = fuse_directions(u, cov_all, valid)         # weights from the shapes (unit noise)
+    # every view's covariance is evaluated at the true direction u: fuse_directions' covariance, linearised
+    # about u, is T (sum_k (T^T cov_k T)^-1)^-1 T^T (weights from the shapes: unit noise)
+    T = tangent_basis(_unit(C[..., 0, :] - B[..., 0, :]))                  # (n, 4, 3, 2)
+    info_inv, det = _inv2(_tangent_information(T, cov_all, valid).sum(axis=-3))
+    ok = valid.any(axis=-1) & (det > 0)
+    with np.errstate(invalid="ignore"):
+        cov = np.where(ok[..., None, None], T @ info_inv @ np.swapaxes(T, -1, -2), np.nan)
     return edge.sigma_n_px ** 2 * cov, ok, np.stack(stats, axis=-3)
