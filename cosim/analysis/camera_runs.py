@@ -178,8 +178,7 @@ def _calibration_bias(cs, legs) -> float:
     the measured errors, so the true directions end off the desired ones by the noise-free measurement's
     error du, and the platform by G du (eq. 21's mapping, cosim.kinematics.accuracy)."""
     from cosim.kinematics import camera as cm
-    from cosim.kinematics import inverse_kinematics, leg_directions
-    from cosim.kinematics.jacobians import interaction_matrices, stack
+    from cosim.kinematics import leg_directions, leg_index, stacked_interaction_matrix
     from cosim.models.quattro_mjcf import BodyParams
     body = BodyParams()
     P = np.asarray(SIM2_GOAL)
@@ -187,9 +186,8 @@ def _calibration_bias(cs, legs) -> float:
     occ = cm.quattro_occluders(rods, body.rod_radius_m, body.arm_radius_m)
     m = cm.measure_legs(cs.assumed, rods, body.rod_radius_m, cs.edge.replace(sigma_px=0.0), legs=legs, occ=occ,
                         seen=cs.rig)
-    q = inverse_kinematics(P)
-    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q)), legs)
-    du = np.concatenate([m.u[i - 1] - leg_directions(P, q)[i - 1] for i in legs])
+    MT = stacked_interaction_matrix(P, legs)
+    du = (m.u - leg_directions(P))[leg_index(legs)].ravel()
     return float(np.linalg.norm(np.linalg.pinv(MT) @ du))
 
 

@@ -43,8 +43,8 @@ from cosim.kinematics.accuracy import worst_direction_gain
 from cosim.kinematics.camera import (EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
                                      quattro_rods)
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, leg_index, parse_legs
-from cosim.kinematics.jacobians import interaction_matrices, stack
-from cosim.kinematics.quattro import inverse_kinematics, leg_directions
+from cosim.kinematics.jacobians import stacked_interaction_matrix
+from cosim.kinematics.quattro import inverse_kinematics
 
 
 def camera_leg_covariance(P, cameras, rod_radius_m: float, edge: EdgeModel = EdgeModel(),
@@ -116,8 +116,8 @@ class CameraAccuracy:
     k_sigma: float
 
 
-def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFAULT_GEOMETRY,
-                   q=None) -> tuple[np.ndarray, np.ndarray]:
+def position_error(P, legs, cov, k_sigma: float = 1.0,
+                   geometry: Geometry = DEFAULT_GEOMETRY) -> tuple[np.ndarray, np.ndarray]:
     """Worst-case (k-sigma ellipsoids) and largest standard deviation of the platform error.
 
     Parameters
@@ -137,10 +137,7 @@ def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFA
     legs = parse_legs(legs)
     if not (math.isfinite(k_sigma) and k_sigma > 0):
         raise InputError(f"k_sigma must be a positive number, got {k_sigma!r}")
-    P = np.asarray(P, dtype=float)
-    if q is None:
-        q = inverse_kinematics(P, geometry)
-    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    MT = stacked_interaction_matrix(np.asarray(P, dtype=float), legs, geometry)
     S = np.asarray(cov, dtype=float)[..., leg_index(legs), :, :]
     gain, _ = worst_direction_gain(MT, shape=k_sigma ** 2 * S)
     Sp = _platform_covariance(MT, S, len(legs))
@@ -154,14 +151,11 @@ def _platform_covariance(MT, S, k):
     return np.einsum("...aic,...icd,...bid->...ab", Gb, S, Gb)
 
 
-def platform_covariance(P, legs, cov, geometry: Geometry = DEFAULT_GEOMETRY, q=None) -> np.ndarray:
+def platform_covariance(P, legs, cov, geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
     """First-order covariance (..., 3, 3) (m^2) of the platform position that eq. (21)'s mapping M^T+ gives the
     observed legs' direction errors of covariance cov (..., 4, 3, 3) at reachable positions P (..., 3)."""
     legs = parse_legs(legs)
-    P = np.asarray(P, dtype=float)
-    if q is None:
-        q = inverse_kinematics(P, geometry)
-    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    MT = stacked_interaction_matrix(np.asarray(P, dtype=float), legs, geometry)
     return _platform_covariance(MT, np.asarray(cov, dtype=float)[..., leg_index(legs), :, :], len(legs))
 
 
