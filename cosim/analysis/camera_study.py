@@ -377,17 +377,17 @@ def summary_markdown(study: CameraStudy) -> str:
             "cone at goal (deg)", "eq.21 camera (mm)", "platform std (mm)", "eq.21 0.01 deg (mm)",
             "eq.21 equiv. cone (mm)")
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    from cosim.kinematics import max_position_error as mpe
+    # eq. 21 with the paper's 0.01 deg cone at the goal: the same for every rig
+    paper = {legs: 1e3 * float(max_position_error(np.asarray(SIM2_GOAL), legs, PAPER_PHI_RAD)) for legs in LEG_SETS}
 
     def add(res):
         for legs in LEG_SETS:
             key = format_legs(legs)
-            paper = 1e3 * float(mpe(np.asarray(SIM2_GOAL), legs, PAPER_PHI_RAD))
             lines.append("| " + " | ".join([
                 res.label, f"{res.resolution_px[0]}x{res.resolution_px[1]}", f"{res.sigma_px:g}", key,
                 f"{100 * res.visible_fraction[key]:.0f}%", _fmt(res.worst_std_deg[key]), _fmt(res.median_std_deg[key]),
                 _fmt(res.goal_cone_deg[key]), _fmt(res.goal_eq21_mm[key]), _fmt(res.goal_std_mm[key]),
-                f"{paper:.4g}", _fmt(res.goal_eq21_equivalent_mm[key])]) + " |")
+                f"{paper[legs]:.4g}", _fmt(res.goal_eq21_equivalent_mm[key])]) + " |")
     shown = [min(study.by_sweep("single"), key=_score), min(study.by_sweep("pair"), key=_score)]
     shown += study.by_sweep("count") + study.by_sweep("orientation") + study.by_sweep("resolution")
     shown += study.by_sweep("noise")
