@@ -329,11 +329,9 @@ def setup(table: dict, *, controller_period_s: float, plant_timestep_s: float) -
         image_rate = 1e9 / (m * frame_ns)
     if image_rate > 0 or t["mode"] == "image":
         # renders need MuJoCo's headless OpenGL, which it picks when first imported: ask for it now, before
-        # anything loads it (cosim.camera.images.require_headless checks it took)
-        import os
-        import sys
-        if "mujoco" not in sys.modules:
-            os.environ.setdefault("MUJOCO_GL", "egl")
+        # anything loads it
+        from cosim.camera import prefer_headless_gl
+        prefer_headless_gl()
     scale = _number(t, "image_scale", 0.0, strict=True)
     if scale > 1:
         raise _bad("image_scale", f"must be in (0, 1], got {scale:g}")
@@ -356,20 +354,18 @@ def check_views(cam_setup: CameraSetup, legs, poses: dict) -> None:
     What a camera sees depends on the camera that forms the image alone; it is evaluated with the
     reference's vectorised first order (cosim.kinematics.camera.leg_direction_covariance: hiding tested at
     32 stations a line), a few milliseconds a pose."""
+    from cosim.kinematics.camera_accuracy import camera_leg_covariance, rods_unseen
     from cosim.models.quattro_mjcf import BodyParams
     body = BodyParams()
     useful = [False] * len(cam_setup.rig)
     reasons = {}
     for where, P in poses.items():
-        rods = cm.quattro_rods(np.asarray(P, dtype=float))
-        occ = cm.quattro_occluders(rods, body.rod_radius_m, body.arm_radius_m)
-        _, visible, status = cm.leg_direction_covariance(cam_setup.rig, rods, body.rod_radius_m, cam_setup.edge, occ)
+        _, visible, status = camera_leg_covariance(np.asarray(P, dtype=float), cam_setup.rig, body.rod_radius_m,
+                                                   cam_setup.edge, body.arm_radius_m)
         at = f"({', '.join(f'{1e3 * v:.0f}' for v in P)}) mm"
         for i in legs:
             if not visible[i - 1]:
-                seen = "; ".join(f"{cam.name}: " + ", ".join(
-                    f"rod {i}{j + 1} {cm.VISIBILITY[status[k, i - 1, j]]}" for j in range(2))
-                    for k, cam in enumerate(cam_setup.rig))
+                seen = rods_unseen(status, i, cam_setup.rig)
                 raise ScenarioError(f"camera: observed leg {i} is not seen at the {where} {at}: {seen}")
         for k, cam in enumerate(cam_setup.rig):
             if any(status[k, i - 1, j] == cm.VISIBLE for i in legs for j in range(2)):

@@ -68,6 +68,15 @@ def find_edges(image_grey: np.ndarray, stations: np.ndarray, outward: np.ndarray
     return stations + offset[:, None] * outward, ok
 
 
+def outward_normal(line, other, points) -> np.ndarray:
+    """Unit normal of image line ``line`` (3,) pointing away from the rod, i.e. from the rod's other
+    contour line ``other`` (3,) towards this one, judged at points (2,) or (n, 2) px on ``line``:
+    (2,) or (n, 2), the normal to give :func:`find_edges`."""
+    a = line[:2]
+    side = np.sign(points @ other[:2] + other[2])          # where this line lies relative to the other
+    return a * np.sign(side * (a @ other[:2]))[..., None]
+
+
 class ImageCamera(Participant):
     """The camera rig measuring from rendered images (module docstring), as a participant.
 
@@ -157,6 +166,7 @@ class ImageCamera(Participant):
     def _frame(self, frame: int, t_ns: int) -> np.ndarray:
         from cosim.camera.images import rods_from_poses
         from cosim.errors import RunError
+        from cosim.kinematics.camera_accuracy import rods_unseen
         cs = self.setup
         out = np.zeros(len(self.outputs))
         ints = out.view(np.int64)           # the Int32 ports' slots hold int64s (cosim.master.types)
@@ -186,12 +196,8 @@ class ImageCamera(Participant):
                     stations = cm.edge_points(seen, geo, edge, occ, 2 * (i - 1) + j)
                     found = []
                     for e in range(2):
-                        other = geo.lines[1 - e]
-                        a = geo.lines[e][:2]
                         mid = stations[e].mean(axis=0) if len(stations[e]) else np.zeros(2)
-                        # outward: from the other line towards this one
-                        side = np.sign(mid @ other[:2] + other[2])
-                        outward = a * np.sign(side * (a @ other[:2]))
+                        outward = outward_normal(geo.lines[e], geo.lines[1 - e], mid)
                         pts, ok = find_edges(grey, stations[e], outward) if len(stations[e]) else (np.empty((0, 2)),
                                                                                                   np.zeros(0, bool))
                         found.append(pts[ok])
@@ -225,9 +231,7 @@ class ImageCamera(Participant):
             else:
                 self._unseen[n] += 1
                 if self._shown is None or self._unseen[n] > cs.max_unseen_frames:
-                    why = "; ".join(f"{cam.name}: " + ", ".join(
-                        f"rod {i}{j + 1} {cm.VISIBILITY[status[k, n, j]] if status[k, n, j] >= 0 else '?'}"
-                        for j in range(2)) for k, cam in enumerate(cs.rig))
+                    why = rods_unseen(status, i, cs.rig)
                     raise RunError(f"{self.name}: observed leg {i} is out of view at t = {t_ns * 1e-9:.6f} s: {why}")
             v = self._last_u[n]
             out[idx[f"u[{i},1]"]:idx[f"u[{i},1]"] + 3] = v

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
 
 import numpy as np
 
@@ -42,9 +41,8 @@ JPEG_QUALITY = 88
 
 def require_headless() -> None:
     """MuJoCo with a headless OpenGL backend, or InputError (one line) saying how to get it."""
-    import sys
-    if "mujoco" not in sys.modules:
-        os.environ.setdefault("MUJOCO_GL", "egl")
+    from cosim.camera import prefer_headless_gl
+    prefer_headless_gl()
     from cosim.camera.render import HEADLESS_BACKENDS, gl_backend
     if gl_backend() not in HEADLESS_BACKENDS:
         raise InputError(f"rendering camera images needs MuJoCo's headless OpenGL (MUJOCO_GL=egl or osmesa), but it "

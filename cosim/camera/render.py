@@ -2,8 +2,7 @@
 
 MuJoCo picks its OpenGL backend when ``mujoco`` is first imported, from the
 environment variable MUJOCO_GL. Importing this module sets MUJOCO_GL=egl if
-it is unset, which only helps when nothing has imported mujoco yet (the plant
-does); otherwise :class:`RigRenderer` raises a RunError saying to start
+it is unset and nothing has imported mujoco yet (the plant does); otherwise :class:`RigRenderer` raises a RunError saying to start
 Python with MUJOCO_GL=egl (or osmesa). On Debian the EGL backend needs
 libegl1, libegl-mesa0 and libgl1-mesa-dri (Mesa's llvmpipe software
 rasteriser when there is no GPU); OSMesa needs libosmesa6 (docs/camera.md).
@@ -29,14 +28,15 @@ the frame time and do not change where the rods' edges are).
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from cosim.camera import prefer_headless_gl
+
+prefer_headless_gl()
 
 import mujoco  # noqa: E402  (after choosing the GL backend)
 import numpy as np  # noqa: E402
 
-from cosim.camera.image_mode import find_edges  # noqa: E402
+from cosim.camera.image_mode import find_edges, outward_normal  # noqa: E402
 from cosim.errors import InputError, RunError  # noqa: E402
 from cosim.kinematics import DEFAULT_GEOMETRY  # noqa: E402
 from cosim.kinematics import camera as cm  # noqa: E402
@@ -214,14 +214,10 @@ def edge_offsets_px(image: np.ndarray, camera: cm.Camera, B, C, radius_m: float,
     if int(geo.status) != cm.VISIBLE:
         return out
     lo, hi = geo.s_range[:, 0], geo.s_range[:, 1]
-    # the outward normal of each line: from the other line towards this one
     for j in range(2):
         s = lo[j] + (hi[j] - lo[j]) * (np.arange(samples) + 0.5) / samples
         p = geo.pa_px[j] + s[:, None] * (geo.pb_px[j] - geo.pa_px[j])
-        l_other = geo.lines[1 - j]
-        a = geo.lines[j][:2]
-        side = np.sign(p @ l_other[:2] + l_other[2])          # where this line lies relative to the other
-        normal = a * np.sign(side * (a @ l_other[:2]))[:, None]
+        normal = outward_normal(geo.lines[j], geo.lines[1 - j], p)
         edges, ok = find_edges(img, p, normal, half_width_px, 0.25)
         out[j] = np.where(ok, np.einsum("ij,ij->i", edges - p, normal), np.nan)
     return out

@@ -40,7 +40,7 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.kinematics.accuracy import worst_direction_gain
-from cosim.kinematics.camera import (EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
+from cosim.kinematics.camera import (VISIBILITY, EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
                                      quattro_rods)
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, leg_index, parse_legs
 from cosim.kinematics.jacobians import stacked_interaction_matrix
@@ -243,13 +243,20 @@ class CameraSetup:
 
 def why_unseen(status, leg: int, rig) -> str:
     """Why leg ``leg`` (1-based) is not seen, from the status (n_cam, 4, 2) of one pose, for people."""
-    from cosim.kinematics.camera import VISIBILITY
     parts = []
     for k, cam in enumerate(as_rig(rig)):
         reasons = [VISIBILITY[int(s)] for s in status[k, leg - 1]]
         parts.append(f"{cam.name}: " + (reasons[0] if reasons[0] == reasons[1]
                                         else f"rod 1 {reasons[0]}, rod 2 {reasons[1]}"))
     return "; ".join(parts)
+
+
+def rods_unseen(status, leg: int, rig) -> str:
+    """Each camera's view of both rods of leg ``leg`` (1-based), from the status (n_cam, 4, 2) of one pose
+    ("cam1: rod 11 <reason>, rod 12 <reason>; cam2: ..."; '?' for a negative code: not evaluated)."""
+    return "; ".join(f"{cam.name}: " + ", ".join(
+        f"rod {leg}{j + 1} {VISIBILITY[status[k, leg - 1, j]] if status[k, leg - 1, j] >= 0 else '?'}"
+        for j in range(2)) for k, cam in enumerate(as_rig(rig)))
 
 
 def check_visibility(P, legs, setup: CameraSetup, geometry: Geometry = DEFAULT_GEOMETRY) -> None:
