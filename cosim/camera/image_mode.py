@@ -112,7 +112,18 @@ class ImageCamera(Participant):
                                                                      type=v.type))
         self.inputs = tuple(ins)
         self.outputs = tuple(reals + ints)
-        self._index = {p.name: k for k, p in enumerate(self.outputs)}
+        idx = {p.name: k for k, p in enumerate(self.outputs)}
+        # where each output goes (the first of a vector's components), looked up once
+        self._line_at = np.array([[[[idx[f"line[{c},{i},{j},{e},1]"] for e in (1, 2)] for j in (1, 2)]
+                                   for i in range(1, 5)] for c in range(1, MAX_CAMERAS + 1)])
+        self._status_at = np.array([idx[f"rod_status[{c},{i},{j}]"] for c in range(1, MAX_CAMERAS + 1)
+                                    for i in range(1, 5) for j in (1, 2)])
+        self._leg_at = {name: [idx[f"{name}[{i}{rest}]"] for i in range(1, 5)]
+                        for name, rest in (("u", ",1"), ("angle_error", ""), ("visible", ""),
+                                           ("predicted_error", ""))}
+        self._frame_time_at = idx["frame_time"]
+        # the image is the noise: none is added
+        self._edge = setup.edge.replace(sigma_px=0.0, quantisation_px=0.0)
         self._poses = np.zeros(len(ins))
         self._t_ns = 0
         self._next_frame = 0
@@ -170,12 +181,12 @@ class ImageCamera(Participant):
         cs = self.setup
         out = np.zeros(len(self.outputs))
         ints = out.view(np.int64)           # the Int32 ports' slots hold int64s (cosim.master.types)
-        idx = self._index
+        leg_at = self._leg_at
         poses = self._poses.reshape(13, 7)
         rods = rods_from_poses(poses, self.l2)
         occ = cm.quattro_occluders(rods, self.rod_radius_m, self.arm_radius_m)
         self._renderer.set_body_poses(poses)
-        edge = cs.edge.replace(sigma_px=0.0, quantisation_px=0.0)
+        edge = self._edge
         n_cam = len(cs.rig)
         m = 2 * n_cam * 2
         planes = np.full((4, m, 3), np.nan)
@@ -209,8 +220,8 @@ class ImageCamera(Participant):
                     for e in range(2):
                         res = found[e] @ lines[e][:2] + lines[e][2]
                         scatter[i - 1].append(float(np.sqrt(np.mean(res ** 2) * len(res) / max(len(res) - 2, 1))))
-                        base = f"line[{k + 1},{i},{j + 1},{e + 1},"
-                        out[idx[base + "1]"]:idx[base + "1]"] + 3] = lines[e]
+                        at = self._line_at[k, i - 1, j, e]
+                        out[at:at + 3] = lines[e]
                     at = 2 * (k * 2 + j)
                     planes[i - 1, at:at + 2] = pl
                     plane_cov[i - 1, at:at + 2] = pc
@@ -226,20 +237,18 @@ class ImageCamera(Participant):
                 self._unseen[n] = 0
                 sigma = float(np.median(scatter[n]))
                 self.edge_rms_px.append(sigma)
-                ints[idx[f"visible[{i}]"]] = 1
-                out[idx[f"predicted_error[{i}]"]] = sigma * math.sqrt(max(float(np.trace(cov[n])), 0.0))
+                ints[leg_at["visible"][n]] = 1
+                out[leg_at["predicted_error"][n]] = sigma * math.sqrt(max(float(np.trace(cov[n])), 0.0))
             else:
                 self._unseen[n] += 1
                 if self._shown is None or self._unseen[n] > cs.max_unseen_frames:
                     why = rods_unseen(status, i, cs.rig)
                     raise RunError(f"{self.name}: observed leg {i} is out of view at t = {t_ns * 1e-9:.6f} s: {why}")
             v = self._last_u[n]
-            out[idx[f"u[{i},1]"]:idx[f"u[{i},1]"] + 3] = v
-            out[idx[f"angle_error[{i}]"]] = float(cm.angle_between(v, u_true[n]))
-        for c in range(self.max_cameras):
-            for i in range(4):
-                for j in range(2):
-                    ints[idx[f"rod_status[{c + 1},{i + 1},{j + 1}]"]] = status[c, i, j]
-        out[idx["frame_time"]] = frame * cs.frame_period_ns * 1e-9
+            at = leg_at["u"][n]
+            out[at:at + 3] = v
+            out[leg_at["angle_error"][n]] = float(cm.angle_between(v, u_true[n]))
+        ints[self._status_at] = status.ravel()
+        out[self._frame_time_at] = frame * cs.frame_period_ns * 1e-9
         self.frames += 1
         return out

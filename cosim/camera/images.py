@@ -151,6 +151,7 @@ class ImageObserver(Observer):
 
     def start(self, system, t_ns: int) -> None:
         from cosim.camera.render import RigRenderer
+        from cosim.models.camera import rotation_quat
         from cosim.models.quattro_mjcf import MOVING_BODIES
         self.system = system
         n = len(MOVING_BODIES)
@@ -166,6 +167,7 @@ class ImageObserver(Observer):
                                      dtype=np.intp)
         self._views = tuple(scaled_camera(c, self.setup.image_scale) for c in self.setup.rig)
         self._renderer = RigRenderer(self._views)
+        self._quats = tuple(rotation_quat(c.R_base_cam) for c in self.setup.rig)      # the cameras are fixed
         self._pending = {}
 
     # -- the rows ------------------------------------------------------------------------
@@ -234,8 +236,7 @@ class ImageObserver(Observer):
                                      outline_color=Color(r=LINE_RGB[0], g=LINE_RGB[1], b=LINE_RGB[2], a=1.0),
                                      thickness=1.5)] if points else []
             self.recorder.write(ch["annotations"], t_ns, ImageAnnotations(points=anns, texts=labels).encode())
-            from cosim.models.camera import rotation_quat
-            q = rotation_quat(cam.R_base_cam)
+            q = self._quats[c]
             tfs.append(FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=frame,
                                       translation=Vector3(x=float(cam.position_m[0]), y=float(cam.position_m[1]),
                                                           z=float(cam.position_m[2])),
