@@ -81,6 +81,12 @@ typedef struct {
 #define SELF(x) ((rig *)(x)->model)
 
 static double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+/* the angle between directions u and v (rad), accurate at small angles: atan2(|u x v|, u . v) */
+static double angle_between(const double u[3], const double v[3])
+{
+    double d[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    return atan2(sqrt(dot3(d, d)), dot3(u, v));
+}
 
 /* rotation matrix (row-major) of a quaternion w, x, y, z, normalised first */
 static void quat_matrix(const double q_in[4], double R[9])
@@ -231,9 +237,9 @@ static int check_parameters(fc_instance *x, const char *fn)
     return 1;
 }
 
-static fc_status exit_initialization(fc_instance *x)
+/* the cameras and the edge model from the parameters; fn names the FMI function in messages */
+static fc_status setup_rig(fc_instance *x, const char *fn)
 {
-    const char *fn = "fmiExitInitializationMode";
     const leg_camera_values *v = VALUES(x);
     rig *s = SELF(x);
     if (!check_parameters(x, fn))
@@ -298,6 +304,11 @@ static fc_status exit_initialization(fc_instance *x)
         }
     }
     return FC_OK;
+}
+
+static fc_status exit_initialization(fc_instance *x)
+{
+    return setup_rig(x, "fmiExitInitializationMode");
 }
 
 /* one rod in one camera: its two fitted lines and planes (cm_rod_result), or its status */
@@ -465,10 +476,7 @@ static int expose(fc_instance *x, const char *fn, uint64_t frame, double t_s, fr
         int ok = n_planes[i] >= 2 &&
                  cm_fuse_planes(&planes[i][0][0], &covs[i][0][0], n_planes[i], sign_ref[i], 3, r->u[i], cov) == 0;
         if (ok) {
-            double d[3] = {r->u[i][1] * u_true[i][2] - r->u[i][2] * u_true[i][1],
-                           r->u[i][2] * u_true[i][0] - r->u[i][0] * u_true[i][2],
-                           r->u[i][0] * u_true[i][1] - r->u[i][1] * u_true[i][0]};
-            r->angle_error[i] = atan2(sqrt(dot3(d, d)), dot3(r->u[i], u_true[i]));
+            r->angle_error[i] = angle_between(r->u[i], u_true[i]);
             double tr = cov[0] + cov[4] + cov[8];
             r->predicted_error[i] = s->sigma_n * sqrt(tr > 0 ? tr : 0.0);
             r->visible[i] = 1;
@@ -479,10 +487,7 @@ static int expose(fc_instance *x, const char *fn, uint64_t frame, double t_s, fr
         s->unseen[i]++;
         if (s->ready && s->unseen[i] <= v->max_unseen_frames) {
             memcpy(r->u[i], s->last_u[i], sizeof r->u[i]);     /* held; visible stays 0 */
-            double d[3] = {r->u[i][1] * u_true[i][2] - r->u[i][2] * u_true[i][1],
-                           r->u[i][2] * u_true[i][0] - r->u[i][0] * u_true[i][2],
-                           r->u[i][0] * u_true[i][1] - r->u[i][1] * u_true[i][0]};
-            r->angle_error[i] = atan2(sqrt(dot3(d, d)), dot3(r->u[i], u_true[i]));
+            r->angle_error[i] = angle_between(r->u[i], u_true[i]);
             continue;
         }
         char why[600];
@@ -552,10 +557,8 @@ static fc_status update(fc_instance *x, const char *fn)
     if (x->mode == FC_MODE_INITIALIZATION || !s->ready) {
         /* before the first result: the robot rests at its start before t = 0, so the outputs are a frame
            of the poses set now (with frame 0's noise) */
-        if (x->mode == FC_MODE_INITIALIZATION && !check_parameters(x, fn))
-            return FC_ERROR;
         if (x->mode == FC_MODE_INITIALIZATION) {
-            fc_status rc = exit_initialization(x);     /* the cameras of the parameters set so far */
+            fc_status rc = setup_rig(x, fn);           /* the cameras of the parameters set so far */
             if (rc != FC_OK)
                 return rc;
         }

@@ -676,9 +676,10 @@ void cm_fit_moments(const cm_rod_view *v, const cm_edge_line *e, int j, double s
 }
 
 /* dn/dl = (I - n n^T) / |g| R K^T (row-major 3 x 3) */
-static void line_to_plane_jacobian(const cm_camera *cam, const double l[3], double J[9])
+/* J = d n / d l of cm_line_to_plane, and n itself (the same numbers cm_line_to_plane gives) */
+static void line_to_plane_jacobian(const cm_camera *cam, const double l[3], double J[9], double n[3])
 {
-    double g[3], n[3], P[9], RK[9];
+    double g[3], P[9], RK[9];
     line_to_plane_raw(cam, l, g);
     double ng = norm3(g);
     for (int i = 0; i < 3; ++i)
@@ -705,8 +706,7 @@ void cm_rod_from_lines(const cm_camera *cam, double lines[2][3], const cm_line_f
         const cm_line_fit *f = &fits[j];
         double Jn[9];
         memcpy(out->lines[j], lines[j], sizeof(out->lines[j]));
-        cm_line_to_plane(cam, lines[j], out->planes[j]);
-        line_to_plane_jacobian(cam, lines[j], Jn);
+        line_to_plane_jacobian(cam, lines[j], Jn, out->planes[j]);
         /* Jn Cl Jn^T with Cl = G v v^T + e3 e3^T / n (cm_line_covariance_moments): two rank-one terms */
         double G = (f->lam[0] + f->lam[1]) / ((f->lam[1] - f->lam[0]) * (f->lam[1] - f->lam[0]));
         double v[3] = {f->t[0], f->t[1], -(f->t[0] * f->m[0] + f->t[1] * f->m[1])}, a[3], b[3];
