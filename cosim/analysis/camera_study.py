@@ -55,6 +55,8 @@ from cosim.kinematics.camera_accuracy import camera_leg_covariance, equivalent_c
 SIM1_START, SIM1_GOAL = (0.1, 0.04, -0.93), (0.0, -0.25, -0.7)
 SIM2_GOAL = (0.0, -0.3, -0.85)
 LEG_SETS = ((1, 2), (1, 3), (1, 2, 3, 4))
+#: the key of all four legs in a RigResult's per-leg-set scores
+ALL_LEGS = format_legs(LEG_SETS[-1])
 TARGET_M = cm.DEFAULT_RIG_TARGET_M
 STUDY_RESOLUTION = (640, 480)
 RESOLUTIONS = ((640, 480), (1280, 960), (2048, 1536), (4096, 3072))
@@ -193,14 +195,9 @@ def evaluate_rig(rig, poses, edge: cm.EdgeModel, rod_radius_m: float, arm_radius
     return res
 
 
-def _all_legs(r: RigResult) -> str:
-    return format_legs(LEG_SETS[-1])
-
-
 def _score(r: RigResult) -> float:
     """The objective: worst direction error over all four legs and the study poses (inf if any is unseen)."""
-    key = _all_legs(r)
-    return r.worst_std_deg[key] if r.visible_all[key] else math.inf
+    return r.worst_std_deg[ALL_LEGS] if r.visible_all[ALL_LEGS] else math.inf
 
 
 @dataclass
@@ -300,8 +297,7 @@ def recommend(results) -> tuple[RigResult, str]:
     direction error. If none reaches 0.01 deg: the smallest worst direction error among those that see everything.
     """
     def reaches(r):
-        key = _all_legs(r)
-        return r.visible_all[key] and r.goal_cone_deg[key] <= math.degrees(PAPER_PHI_RAD)
+        return r.visible_all[ALL_LEGS] and r.goal_cone_deg[ALL_LEGS] <= math.degrees(PAPER_PHI_RAD)
     candidates = [r for r in results if r.sweep in ("single", "pair", "count", "resolution")]
     ok = [r for r in candidates if reaches(r)]
     if ok:
@@ -381,17 +377,17 @@ def summary_markdown(study: CameraStudy) -> str:
             "cone at goal (deg)", "eq.21 camera (mm)", "platform std (mm)", "eq.21 0.01 deg (mm)",
             "eq.21 equiv. cone (mm)")
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    from cosim.kinematics import max_position_error as mpe
+    # eq. 21 with the paper's 0.01 deg cone at the goal: the same for every rig
+    paper = {legs: 1e3 * float(max_position_error(np.asarray(SIM2_GOAL), legs, PAPER_PHI_RAD)) for legs in LEG_SETS}
 
     def add(res):
         for legs in LEG_SETS:
             key = format_legs(legs)
-            paper = 1e3 * float(mpe(np.asarray(SIM2_GOAL), legs, PAPER_PHI_RAD))
             lines.append("| " + " | ".join([
                 res.label, f"{res.resolution_px[0]}x{res.resolution_px[1]}", f"{res.sigma_px:g}", key,
                 f"{100 * res.visible_fraction[key]:.0f}%", _fmt(res.worst_std_deg[key]), _fmt(res.median_std_deg[key]),
                 _fmt(res.goal_cone_deg[key]), _fmt(res.goal_eq21_mm[key]), _fmt(res.goal_std_mm[key]),
-                f"{paper:.4g}", _fmt(res.goal_eq21_equivalent_mm[key])]) + " |")
+                f"{paper[legs]:.4g}", _fmt(res.goal_eq21_equivalent_mm[key])]) + " |")
     shown = [min(study.by_sweep("single"), key=_score), min(study.by_sweep("pair"), key=_score)]
     shown += study.by_sweep("count") + study.by_sweep("orientation") + study.by_sweep("resolution")
     shown += study.by_sweep("noise")

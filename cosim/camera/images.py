@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
 
 import numpy as np
 
@@ -42,9 +41,8 @@ JPEG_QUALITY = 88
 
 def require_headless() -> None:
     """MuJoCo with a headless OpenGL backend, or InputError (one line) saying how to get it."""
-    import sys
-    if "mujoco" not in sys.modules:
-        os.environ.setdefault("MUJOCO_GL", "egl")
+    from cosim.camera import prefer_headless_gl
+    prefer_headless_gl()
     from cosim.camera.render import HEADLESS_BACKENDS, gl_backend
     if gl_backend() not in HEADLESS_BACKENDS:
         raise InputError(f"rendering camera images needs MuJoCo's headless OpenGL (MUJOCO_GL=egl or osmesa), but it "
@@ -153,6 +151,7 @@ class ImageObserver(Observer):
 
     def start(self, system, t_ns: int) -> None:
         from cosim.camera.render import RigRenderer
+        from cosim.models.camera import rotation_quat
         from cosim.models.quattro_mjcf import MOVING_BODIES
         self.system = system
         n = len(MOVING_BODIES)
@@ -168,6 +167,7 @@ class ImageObserver(Observer):
                                      dtype=np.intp)
         self._views = tuple(scaled_camera(c, self.setup.image_scale) for c in self.setup.rig)
         self._renderer = RigRenderer(self._views)
+        self._quats = tuple(rotation_quat(c.R_base_cam) for c in self.setup.rig)      # the cameras are fixed
         self._pending = {}
 
     # -- the rows ------------------------------------------------------------------------
@@ -236,8 +236,7 @@ class ImageObserver(Observer):
                                      outline_color=Color(r=LINE_RGB[0], g=LINE_RGB[1], b=LINE_RGB[2], a=1.0),
                                      thickness=1.5)] if points else []
             self.recorder.write(ch["annotations"], t_ns, ImageAnnotations(points=anns, texts=labels).encode())
-            from cosim.models.camera import rotation_quat
-            q = rotation_quat(cam.R_base_cam)
+            q = self._quats[c]
             tfs.append(FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=frame,
                                       translation=Vector3(x=float(cam.position_m[0]), y=float(cam.position_m[1]),
                                                           z=float(cam.position_m[2])),

@@ -66,6 +66,7 @@ Per-leg arrays have the leg on axis -2 (0-based: leg 1 is index 0) and rods
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -73,7 +74,7 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, N_LEGS, Geometry
-from cosim.kinematics.jacobians import skew
+from cosim.kinematics.jacobians import skew, tangent_basis
 from cosim.kinematics.quattro import inverse_kinematics, leg_points
 
 #: a common industrial sensor's pixel pitch; only f / pixel size enters the geometry
@@ -86,6 +87,24 @@ VISIBLE, INSIDE, END_ON, BEHIND, OUTSIDE, TOO_THIN, OCCLUDED, TOO_FEW = range(8)
 VISIBILITY = ("visible", "camera inside the rod's cylinder", "seen end-on", "behind the camera",
               "outside the image", "narrower than the edge detector resolves", "hidden by another part",
               "too few edge points in the image")
+
+
+def _resolution(value, shape_error: bool = True) -> tuple[int, int]:
+    """(width, height) in px from ``value``, or InputError unless they are two whole numbers >= 2.
+
+    ``shape_error``: a ``value`` that is not two numbers gets its own message (else the common one).
+    """
+    try:
+        w, h = (int(v) for v in value)
+        whole = all(float(v) == int(v) for v in value)
+    except (TypeError, ValueError):
+        if shape_error:
+            raise InputError(f"camera intrinsics: resolution_px must be (width, height) in px, "
+                             f"got {value!r}") from None
+        whole = False
+    if not whole or w < 2 or h < 2:
+        raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), got {value!r}")
+    return w, h
 
 
 # -- the camera ---------------------------------------------------------------------------------------
@@ -115,15 +134,7 @@ class Intrinsics:
             value = getattr(self, name)
             if isinstance(value, bool) or not (math.isfinite(value) and value > 0):
                 raise InputError(f"camera intrinsics: {name} must be a positive length in m, got {value!r}")
-        try:
-            w, h = (int(v) for v in self.resolution_px)
-            whole = all(float(v) == int(v) for v in self.resolution_px)
-        except (TypeError, ValueError):
-            raise InputError(f"camera intrinsics: resolution_px must be (width, height) in px, "
-                             f"got {self.resolution_px!r}") from None
-        if not whole or w < 2 or h < 2:
-            raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), "
-                             f"got {self.resolution_px!r}")
+        w, h = _resolution(self.resolution_px)
         object.__setattr__(self, "resolution_px", (w, h))
         pp = ((w - 1) / 2, (h - 1) / 2) if self.principal_point_px is None else self.principal_point_px
         try:
@@ -142,14 +153,7 @@ class Intrinsics:
             raise InputError(f"camera field of view must be in (0, 180) degrees, got {math.degrees(fov_rad)!r}")
         if axis not in ("horizontal", "vertical"):
             raise InputError(f"field-of-view axis must be 'horizontal' or 'vertical', got {axis!r}")
-        try:
-            w, h = (int(v) for v in resolution_px)
-            whole = all(float(v) == int(v) for v in resolution_px)
-        except (TypeError, ValueError):
-            whole = False
-        if not whole or w < 2 or h < 2:
-            raise InputError(f"camera intrinsics: resolution_px must be two whole numbers >= 2 (px), "
-                             f"got {resolution_px!r}")
+        w, h = _resolution(resolution_px, shape_error=False)
         span = w if axis == "horizontal" else h
         f_px = 0.5 * span / math.tan(0.5 * fov_rad)
         return cls(focal_length_m=f_px * pixel_size_m, pixel_size_m=pixel_size_m, resolution_px=(w, h))
@@ -179,10 +183,7 @@ class Intrinsics:
         return np.array([[f, 0.0, cu], [0.0, f, cv], [0.0, 0.0, 1.0]])
 
     def replace(self, **changes) -> "Intrinsics":
-        values = dict(focal_length_m=self.focal_length_m, pixel_size_m=self.pixel_size_m,
-                      resolution_px=self.resolution_px, principal_point_px=self.principal_point_px)
-        values.update(changes)
-        return Intrinsics(**values)
+        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         return {"focal_length_m": self.focal_length_m, "pixel_size_m": self.pixel_size_m,
@@ -249,10 +250,7 @@ class Camera:
                    name=name)
 
     def replace(self, **changes) -> "Camera":
-        values = dict(position_m=self.position_m, R_base_cam=self.R_base_cam, intrinsics=self.intrinsics,
-                      name=self.name)
-        values.update(changes)
-        return Camera(**values)
+        return dataclasses.replace(self, **changes)
 
     def to_camera(self, X) -> np.ndarray:
         """Camera coordinates (..., 3) of base-frame points X (..., 3) (m)."""
@@ -286,21 +284,6 @@ class Camera:
     def as_dict(self) -> dict:
         return {"name": self.name, "position_m": self.position_m.tolist(), "R_base_cam": self.R_base_cam.tolist(),
                 "intrinsics": self.intrinsics.as_dict()}
-
-
-def ring_camera(azimuth_rad: float, elevation_rad: float, distance_m: float, target_m, intrinsics: Intrinsics,
-                name: str = "camera") -> Camera:
-    """A camera at ``distance_m`` from ``target_m``, seen from it at azimuth (about z, from x) and
-    elevation (above the horizontal), looking at it with the base z up the image."""
-    if not (math.isfinite(distance_m) and distance_m > 0):
-        raise InputError(f"camera {name}: distance must be positive in m, got {distance_m!r}")
-    if not abs(elevation_rad) < math.pi / 2:
-        raise InputError(f"camera {name}: elevation must be within (-90, 90) degrees, got "
-                         f"{math.degrees(elevation_rad)!r}")
-    ce = math.cos(elevation_rad)
-    offset = distance_m * np.array([ce * math.cos(azimuth_rad), ce * math.sin(azimuth_rad), math.sin(elevation_rad)])
-    target = np.asarray(target_m, dtype=float)
-    return Camera.look_at(target + offset, target, intrinsics, name=name)
 
 
 #: the camera study's recommendation (cosim.analysis.camera_study; reasons in docs/camera.md): two cameras on
@@ -648,8 +631,7 @@ class EdgeModel:
         return math.sqrt(self.sigma_px ** 2 + self.quantisation_px ** 2 / 12.0)
 
     def replace(self, **changes) -> "EdgeModel":
-        from dataclasses import replace
-        return replace(self, **changes)
+        return dataclasses.replace(self, **changes)
 
 
 # -- the Quattro's rods and what may hide them ----------------------------------------------------------
@@ -1029,6 +1011,32 @@ def add_edge_noise(points, edge: EdgeModel, rng=None, std_normal=None, draws: in
     return out
 
 
+def _fit_rod(camera: Camera, points):
+    """Lines (..., 2, 3), their interpretation planes (..., 2, 3) and the direction u (..., 3) from a
+    rod's two lines of edge points (two (..., n_j, 2) arrays, px, ordered from the rod's B end)."""
+    lines = np.stack([fit_line(p) for p in points], axis=-2)
+    planes = line_to_plane(camera, lines)
+    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
+    u = direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    return lines, planes, u
+
+
+def _chain_jacobians(camera: Camera, lines, planes, u):
+    """d n_j / d l_j and d u / d n_j (each (..., 2, 3, 3)) at lines, their planes and the direction u."""
+    Jn = line_to_plane_jacobian(camera, lines)
+    Ju = np.stack(direction_jacobians(planes[..., 0, :], planes[..., 1, :], u), axis=-3)
+    return Jn, Ju
+
+
+def _direction_covariance(camera: Camera, lines, planes, u, line_cov):
+    """First-order covariance (..., 3, 3) of u and the planes' normals' covariances (..., 2, 3, 3)
+    from the lines' covariances line_cov (..., 2, 3, 3)."""
+    Jn, Ju = _chain_jacobians(camera, lines, planes, u)
+    Cn = Jn @ line_cov @ np.swapaxes(Jn, -1, -2)
+    cov = (Ju @ Cn @ np.swapaxes(Ju, -1, -2)).sum(axis=-3)
+    return cov, Cn
+
+
 def measure_from_edges(camera: Camera, points):
     """Direction and its first-order covariance from a rod's two lines of edge points.
 
@@ -1037,15 +1045,9 @@ def measure_from_edges(camera: Camera, points):
     evaluated at the measurement), lines (..., 2, 3), planes (..., 2, 3) and
     plane_cov_unit (..., 2, 3, 3), the planes' normals' covariances per unit sigma_n^2.
     """
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    planes = line_to_plane(camera, lines)
-    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
-    u = direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    lines, planes, u = _fit_rod(camera, points)
     Cl = np.stack([line_covariance_from_points(p, 1.0) for p in points], axis=-3)     # (..., 2, 3, 3)
-    Jn = line_to_plane_jacobian(camera, lines)
-    Cn = Jn @ Cl @ np.swapaxes(Jn, -1, -2)
-    Ju1, Ju2 = direction_jacobians(planes[..., 0, :], planes[..., 1, :], u)
-    cov = Ju1 @ Cn[..., 0, :, :] @ np.swapaxes(Ju1, -1, -2) + Ju2 @ Cn[..., 1, :, :] @ np.swapaxes(Ju2, -1, -2)
+    cov, Cn = _direction_covariance(camera, lines, planes, u, Cl)
     return u, cov, lines, planes, Cn
 
 
@@ -1054,39 +1056,29 @@ def direction_from_points(camera: Camera, points) -> np.ndarray:
 
     points: two arrays (..., n_j, 2) (px), ordered from the rod's B end. Returns u (..., 3).
     """
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    planes = line_to_plane(camera, lines)
-    rays = camera.rays(np.stack([points[0][..., 0, :], points[0][..., -1, :]], axis=-2))
-    return direction_from_planes(planes[..., 0, :], planes[..., 1, :], rays[..., 0, :], rays[..., 1, :])
+    return _fit_rod(camera, points)[2]
 
 
 def direction_line_jacobians(camera: Camera, lines, u):
     """d u / d l_j (..., 2, 3, 3) of the direction with respect to each fitted image line (lines (..., 2, 3))."""
     lines = np.asarray(lines, dtype=float)
-    planes = line_to_plane(camera, lines)
-    Jn = line_to_plane_jacobian(camera, lines)                 # (..., 2, 3, 3)
-    Ju1, Ju2 = direction_jacobians(planes[..., 0, :], planes[..., 1, :], u)
-    return np.stack([Ju1 @ Jn[..., 0, :, :], Ju2 @ Jn[..., 1, :, :]], axis=-3)
+    Jn, Ju = _chain_jacobians(camera, lines, line_to_plane(camera, lines), u)
+    return Ju @ Jn
 
 
 def direction_point_jacobian(camera: Camera, points, u=None) -> list:
     """d u / d p_k of :func:`direction_from_points`: for each line j an (..., n_j, 3, 2) array."""
-    lines = np.stack([fit_line(p) for p in points], axis=-2)
-    if u is None:
-        u = direction_from_points(camera, points)
-    Jl = direction_line_jacobians(camera, lines, u)
+    lines, planes, u_fit = _fit_rod(camera, points)
+    Jn, Ju = _chain_jacobians(camera, lines, planes, u_fit if u is None else u)
+    Jl = Ju @ Jn
     return [np.einsum("...ab,...kbc->...kac", Jl[..., j, :, :], fit_line_jacobian(points[j])) for j in range(2)]
 
 
 def rod_covariance_at(camera: Camera, points, lines, u, sigma_n_px: float) -> np.ndarray:
     """First-order covariance (..., 3, 3) of a rod's direction from its edge points (two (..., n_j, 2) arrays)."""
-    Jl = direction_line_jacobians(camera, lines, u)
-    cov = 0.0
-    for j in range(2):
-        Cl = line_covariance_from_points(points[j], sigma_n_px)
-        Jj = Jl[..., j, :, :]
-        cov = cov + Jj @ Cl @ np.swapaxes(Jj, -1, -2)
-    return cov
+    lines = np.asarray(lines, dtype=float)
+    Cl = np.stack([line_covariance_from_points(p, sigma_n_px) for p in points], axis=-3)
+    return _direction_covariance(camera, lines, line_to_plane(camera, lines), u, Cl)[0]
 
 
 # -- first order without sampling: many rods at once ----------------------------------------------------
@@ -1150,24 +1142,28 @@ def rod_direction_covariance(camera: Camera, B, C, radius_m: float, edge: EdgeMo
     u = _unit(np.asarray(C, dtype=float) - np.asarray(B, dtype=float))
     u = np.broadcast_to(u, shape + (3,))
     with np.errstate(invalid="ignore", divide="ignore"):
-        Jn = line_to_plane_jacobian(camera, geo.lines)                         # (..., 2, 3, 3)
-        Ju1, Ju2 = direction_jacobians(geo.planes[..., 0, :], geo.planes[..., 1, :], u)
-        J1, J2 = Ju1 @ Jn[..., 0, :, :], Ju2 @ Jn[..., 1, :, :]
-        cov = J1 @ Cl[..., 0, :, :] @ np.swapaxes(J1, -1, -2) + J2 @ Cl[..., 1, :, :] @ np.swapaxes(J2, -1, -2)
+        cov, _ = _direction_covariance(camera, geo.lines, geo.planes, u, Cl)
     cov = np.where((status == VISIBLE)[..., None, None], cov, np.nan)
     return cov, status
 
 
 # -- fusion -------------------------------------------------------------------------------------------------
-def tangent_basis(u) -> np.ndarray:
-    """Two unit vectors (..., 3, 2) spanning the plane normal to each unit u (..., 3)."""
-    u = np.asarray(u, dtype=float)
-    a = np.zeros_like(u)
-    use_y = np.abs(u[..., 0]) > 0.9
-    a[..., 0] = np.where(use_y, 0.0, 1.0)
-    a[..., 1] = np.where(use_y, 1.0, 0.0)
-    t1 = _unit(a - np.sum(a * u, axis=-1, keepdims=True) * u)
-    return np.stack([t1, np.cross(u, t1)], axis=-1)
+def _inv2(M):
+    """Inverses (..., 2, 2) of symmetric 2 x 2 matrices M (..., 2, 2), and their determinants (...)
+    (inf or NaN where a determinant is 0: callers test det > 0)."""
+    a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
+    det = a * c - b * b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
+    return inv, det
+
+
+def _tangent_information(T, cov, valid):
+    """The information (..., k, 2, 2) of k direction measurements with covariances cov (..., k, 3, 3), on
+    the plane spanned by T (..., 3, 2): (T^T cov_k T)^-1, 0 where not valid or singular."""
+    Tk = T[..., None, :, :]
+    inv, det = _inv2(np.swapaxes(Tk, -1, -2) @ np.where(valid[..., None, None], cov, 0.0) @ Tk)
+    return np.where((valid & (det > 0))[..., None, None], inv, 0.0)
 
 
 def fuse_directions(u, cov, valid):
@@ -1204,22 +1200,12 @@ def fuse_directions(u, cov, valid):
     ok = valid.any(axis=-1)
     u0 = np.where(ok[..., None], u0, np.array([0.0, 0.0, 1.0]))
     T = tangent_basis(u0)                                                   # (..., 3, 2)
-    Tk = T[..., None, :, :]
-    Ck = np.swapaxes(Tk, -1, -2) @ cov_all @ Tk                             # (..., k, 2, 2)
-    a, b, c = Ck[..., 0, 0], Ck[..., 0, 1], Ck[..., 1, 1]
-    det = a * c - b * b
-    good = valid & (det > 0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
-    inv = np.where(good[..., None, None], inv, 0.0)
+    inv = _tangent_information(T, cov_all, valid)                           # (..., k, 2, 2)
     delta = np.einsum("...ji,...kj->...ki", T, u0_all)                       # (..., k, 2)
-    info = inv.sum(axis=-3)
     rhs = np.einsum("...kij,...kj->...i", inv, delta)
-    a, b, c = info[..., 0, 0], info[..., 0, 1], info[..., 1, 1]
-    det = a * c - b * b
+    info_inv, det = _inv2(inv.sum(axis=-3))
     ok = ok & (det > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        info_inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
         d = np.einsum("...ij,...j->...i", info_inv, rhs)
         fused = _unit(u0 + np.einsum("...ij,...j->...i", T, d))
         cov_f = T @ info_inv @ np.swapaxes(T, -1, -2)
@@ -1272,12 +1258,9 @@ def fuse_planes(planes, plane_cov, valid, sign_ref, iterations: int = 3):
         u = np.linalg.eigh(A)[1][..., 0]
     u = np.where((np.sum(u * np.asarray(sign_ref, dtype=float), axis=-1) < 0)[..., None], -u, u)
     T = tangent_basis(u)
-    H = np.swapaxes(T, -1, -2) @ A @ T
-    a, b, c = H[..., 0, 0], H[..., 0, 1], H[..., 1, 1]
-    det = a * c - b * b
+    inv, det = _inv2(np.swapaxes(T, -1, -2) @ A @ T)
     ok = ok & (det > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.stack([np.stack([c, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
         cov = T @ inv @ np.swapaxes(T, -1, -2)
     return (np.where(ok[..., None], u, np.nan), np.where(ok[..., None, None], cov, np.nan), ok)
 
@@ -1421,6 +1404,11 @@ def _leg_covariance_block(rig, rods, radius_m, edge, occ, stations):
         stats.append(s)
     cov_all = np.concatenate(covs, axis=-3)                                  # (n, 4, n_cam*2, 3, 3)
     valid = np.concatenate([s == VISIBLE for s in stats], axis=-1)          # (n, 4, n_cam*2)
-    u = np.broadcast_to(_unit(C[..., 0, :] - B[..., 0, :])[..., None, :], valid.shape + (3,))
-    _, cov, ok = fuse_directions(u, cov_all, valid)         # weights from the shapes (unit noise)
+    # every view's covariance is evaluated at the true direction u: fuse_directions' covariance, linearised
+    # about u, is T (sum_k (T^T cov_k T)^-1)^-1 T^T (weights from the shapes: unit noise)
+    T = tangent_basis(_unit(C[..., 0, :] - B[..., 0, :]))                  # (n, 4, 3, 2)
+    info_inv, det = _inv2(_tangent_information(T, cov_all, valid).sum(axis=-3))
+    ok = valid.any(axis=-1) & (det > 0)
+    with np.errstate(invalid="ignore"):
+        cov = np.where(ok[..., None, None], T @ info_inv @ np.swapaxes(T, -1, -2), np.nan)
     return edge.sigma_n_px ** 2 * cov, ok, np.stack(stats, axis=-3)

@@ -40,11 +40,11 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.kinematics.accuracy import worst_direction_gain
-from cosim.kinematics.camera import (EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
+from cosim.kinematics.camera import (VISIBILITY, EdgeModel, as_rig, leg_direction_covariance, quattro_occluders,
                                      quattro_rods)
 from cosim.kinematics.geometry import DEFAULT_GEOMETRY, Geometry, leg_index, parse_legs
-from cosim.kinematics.jacobians import interaction_matrices, stack
-from cosim.kinematics.quattro import inverse_kinematics, leg_directions
+from cosim.kinematics.jacobians import stacked_interaction_matrix
+from cosim.kinematics.quattro import inverse_kinematics
 
 
 def camera_leg_covariance(P, cameras, rod_radius_m: float, edge: EdgeModel = EdgeModel(),
@@ -116,8 +116,8 @@ class CameraAccuracy:
     k_sigma: float
 
 
-def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFAULT_GEOMETRY,
-                   q=None) -> tuple[np.ndarray, np.ndarray]:
+def position_error(P, legs, cov, k_sigma: float = 1.0,
+                   geometry: Geometry = DEFAULT_GEOMETRY) -> tuple[np.ndarray, np.ndarray]:
     """Worst-case (k-sigma ellipsoids) and largest standard deviation of the platform error.
 
     Parameters
@@ -137,10 +137,7 @@ def position_error(P, legs, cov, k_sigma: float = 1.0, geometry: Geometry = DEFA
     legs = parse_legs(legs)
     if not (math.isfinite(k_sigma) and k_sigma > 0):
         raise InputError(f"k_sigma must be a positive number, got {k_sigma!r}")
-    P = np.asarray(P, dtype=float)
-    if q is None:
-        q = inverse_kinematics(P, geometry)
-    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    MT = stacked_interaction_matrix(np.asarray(P, dtype=float), legs, geometry)
     S = np.asarray(cov, dtype=float)[..., leg_index(legs), :, :]
     gain, _ = worst_direction_gain(MT, shape=k_sigma ** 2 * S)
     Sp = _platform_covariance(MT, S, len(legs))
@@ -154,14 +151,11 @@ def _platform_covariance(MT, S, k):
     return np.einsum("...aic,...icd,...bid->...ab", Gb, S, Gb)
 
 
-def platform_covariance(P, legs, cov, geometry: Geometry = DEFAULT_GEOMETRY, q=None) -> np.ndarray:
+def platform_covariance(P, legs, cov, geometry: Geometry = DEFAULT_GEOMETRY) -> np.ndarray:
     """First-order covariance (..., 3, 3) (m^2) of the platform position that eq. (21)'s mapping M^T+ gives the
     observed legs' direction errors of covariance cov (..., 4, 3, 3) at reachable positions P (..., 3)."""
     legs = parse_legs(legs)
-    P = np.asarray(P, dtype=float)
-    if q is None:
-        q = inverse_kinematics(P, geometry)
-    MT = stack(interaction_matrices(P, q=q, u=leg_directions(P, q, geometry), geometry=geometry), legs)
+    MT = stacked_interaction_matrix(np.asarray(P, dtype=float), legs, geometry)
     return _platform_covariance(MT, np.asarray(cov, dtype=float)[..., leg_index(legs), :, :], len(legs))
 
 
@@ -249,13 +243,20 @@ class CameraSetup:
 
 def why_unseen(status, leg: int, rig) -> str:
     """Why leg ``leg`` (1-based) is not seen, from the status (n_cam, 4, 2) of one pose, for people."""
-    from cosim.kinematics.camera import VISIBILITY
     parts = []
     for k, cam in enumerate(as_rig(rig)):
         reasons = [VISIBILITY[int(s)] for s in status[k, leg - 1]]
         parts.append(f"{cam.name}: " + (reasons[0] if reasons[0] == reasons[1]
                                         else f"rod 1 {reasons[0]}, rod 2 {reasons[1]}"))
     return "; ".join(parts)
+
+
+def rods_unseen(status, leg: int, rig) -> str:
+    """Each camera's view of both rods of leg ``leg`` (1-based), from the status (n_cam, 4, 2) of one pose
+    ("cam1: rod 11 <reason>, rod 12 <reason>; cam2: ..."; '?' for a negative code: not evaluated)."""
+    return "; ".join(f"{cam.name}: " + ", ".join(
+        f"rod {leg}{j + 1} {VISIBILITY[status[k, leg - 1, j]] if status[k, leg - 1, j] >= 0 else '?'}"
+        for j in range(2)) for k, cam in enumerate(as_rig(rig)))
 
 
 def check_visibility(P, legs, setup: CameraSetup, geometry: Geometry = DEFAULT_GEOMETRY) -> None:
