@@ -308,7 +308,7 @@ static fc_status setup_rig(fc_instance *x, const char *fn)
 
 static fc_status exit_initialization(fc_instance *x)
 {
-    return setup_rig(x, "fmiExitInitializationMode");
+    return setup_rig(x, x->fn);
 }
 
 /* one rod in one camera: its two fitted lines and planes (cm_rod_result), or its status */
@@ -576,7 +576,7 @@ static fc_status update(fc_instance *x, const char *fn)
 static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *result)
 {
     (void)t, (void)result;
-    const char *fn = x->fmi_version == 2 ? "fmi2DoStep" : "fmi3DoStep";
+    const char *fn = x->fn;
     rig *s = SELF(x);
     if (x->changed || !s->ready) {                     /* outputs not read at this point: catch up */
         fc_status rc = update(x, fn);
@@ -630,7 +630,7 @@ static fc_status load_state(fc_instance *x, const unsigned char *bytes)
     s->points = points;
     s->max_points = max_points;
     if (!s->moments && s->max_points == 0) {
-        fc_error(x, "fmiSetFMUState", "the state needs per-point sampling, which this instance was not set up for");
+        fc_error(x, x->fn, "the state needs per-point sampling, which this instance was not set up for");
         return FC_ERROR;
     }
     return FC_OK;
