@@ -48,6 +48,7 @@ class DivergenceMonitor(Observer):
     def __init__(self, bounds=(), every_ns: int = 10_000_000):
         self.bounds = list(bounds)
         self.every_ns = int(every_ns)
+        self.sample_every_ns = self.every_ns      # the Python engine calls sample() only this often
 
     def start(self, system: System, t_ns: int) -> None:
         self.system = system
@@ -69,8 +70,8 @@ class DivergenceMonitor(Observer):
         self._floats = system.float_slots
 
     def sample(self, t_ns: int, phase: int) -> None:
-        # called at every exchange on the Python engine: the checks fall at the same exchanges
-        # as in sample_block, including the last one of a run
+        # the Python engine calls it every sample_every_ns and at the run's last exchange: the
+        # checks fall at the same exchanges as in sample_block, the last one only if it is due
         if (t_ns // self._dt) % self._stride == 0:
             self._check(np.array([t_ns]), self.system.outputs[None, :])
 

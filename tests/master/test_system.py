@@ -79,3 +79,28 @@ def test_fault_stops_the_run_and_says_why():
     result = Execution(system).run(20_000_000)
     assert result.faulted and not result.completed
     assert "failed on purpose at 5000000 ns" in result.stop_reason
+
+
+@pytest.mark.parametrize("duration_ns, checked", [(25_000_000, [0, 10_000_000, 20_000_000]),
+                                                  (30_000_000, [0, 10_000_000, 20_000_000, 30_000_000])])
+def test_the_python_engine_calls_the_monitor_only_at_its_checks(duration_ns, checked):
+    """The loop's stride calls the divergence monitor every every_ns (and at the last exchange,
+    checked only when due), not at every master step."""
+    from cosim.master.monitor import DivergenceMonitor
+
+    class Counting(DivergenceMonitor):
+        def sample(self, t_ns, phase):
+            self.called.append(t_ns)
+            super().sample(t_ns, phase)
+
+        def _check(self, t_ns, rows):
+            self.checked += [int(t) for t in t_ns]
+            super()._check(t_ns, rows)
+
+    system, _, _ = loop()
+    monitor = Counting(every_ns=10_000_000)
+    monitor.called, monitor.checked = [], []
+    result = Execution(system, [monitor], engine="python").run(duration_ns)
+    assert result.completed
+    assert monitor.called == [0, 10_000_000, 20_000_000, duration_ns]
+    assert monitor.checked == checked
