@@ -522,15 +522,17 @@ class Execution:
 
 def _converter(gather, slot, outputs):
     """``gather`` followed by the slot's converted connections (cosim.master.types.convert)."""
-    items = [(int(dst), int(src), int(code), str(c))
-             for (dst, src, code), c in zip(slot.in_convert.tolist(), slot.convert_connections)]
     buf = slot.in_buffer
+    # one-slot views made once: the conversion reads and writes them in place
+    items = [(buf[dst:dst + 1], outputs[src:src + 1], int(code), str(c))
+             for (dst, src, code), c in zip(slot.in_convert.tolist(), slot.convert_connections)]
+    convert = T.convert
 
     def converted(t):
         gather(t)
-        for dst, src, code, where in items:
+        for into, source, code, where in items:
             try:
-                buf[dst:dst + 1] = T.convert(outputs[src:src + 1], code)
+                convert(source, code, into)
             except T.ConversionError as exc:
                 raise T.ConversionError(f"connection {where}: {exc} at t = {t * 1e-9:.6f} s") from None
         return buf

@@ -52,6 +52,8 @@ RANGES = {"Int8": (-2 ** 7, 2 ** 7 - 1), "UInt8": (0, 2 ** 8 - 1), "Int16": (-2 
 CODES = {name: i for i, name in enumerate(("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32",
                                            "UInt32", "Int64", "UInt64", "Boolean", "String", "Binary",
                                            "Enumeration"))}
+#: the type of each code (the inverse of CODES)
+_NAMES = {code: name for name, code in CODES.items()}
 
 
 def canonical(type_name: str) -> str:
@@ -159,8 +161,11 @@ def conversion(source: str, target: str, named: str | None, where: str) -> int:
     return {"f": 0, "i": 1, "u": 2}[slot_kind(source)] * 16 + CODES[target]
 
 
-def convert(value_bits: np.ndarray, code: int) -> np.ndarray:
+def convert(value_bits: np.ndarray, code: int, out: np.ndarray | None = None) -> np.ndarray:
     """One converted slot (a 1-element float64 array of raw bits) for a conversion ``code``.
+
+    ``out``: the 1-element float64 array to write it to (default: a new one), returned;
+    it is written only when the conversion succeeds.
 
     Floats to integers round to the nearest (ties to even); integers to floats
     round as float64 does; anything to Boolean is "not zero"; to Float32 rounds
@@ -169,7 +174,7 @@ def convert(value_bits: np.ndarray, code: int) -> np.ndarray:
     ConversionError.
     """
     source_kind, target = divmod(code, 16)
-    name = next(n for n, c in CODES.items() if c == target)
+    name = _NAMES[target]
     if source_kind == 0:
         x = float(value_bits[0])
         number = x
@@ -179,7 +184,8 @@ def convert(value_bits: np.ndarray, code: int) -> np.ndarray:
     else:
         number = int(as_uint64(value_bits)[0])
         x = float(number)
-    out = np.zeros(1)
+    if out is None:
+        out = np.zeros(1)
     if name == "Boolean":
         if source_kind == 0 and math.isnan(x):
             raise ConversionError("NaN is not a Boolean")

@@ -87,3 +87,18 @@ def test_a_connection_names_its_conversion_after_as():
     assert str(c) == "a.n[1] -> b.x as Float64"
     plain = Connection.parse("a.n -> b.x")
     assert plain.convert is None and str(plain) == "a.n -> b.x"
+
+
+def test_a_conversion_writes_into_the_slot_given_and_only_when_it_succeeds():
+    into = np.full(1, 7.0)
+    code = T.conversion("Float64", "Int8", "Int8", "test")
+    assert T.convert(_slot("Float64", 2.5), code, into) is into
+    assert T.slot_values(into, ["Int8"])[0] == 2
+    for value in (300.0, math.nan):
+        with pytest.raises(T.ConversionError):
+            T.convert(_slot("Float64", value), code, into)
+        assert T.slot_values(into, ["Int8"])[0] == 2
+    # every code names its target type
+    for name in T.CODES:
+        if T.slot_kind(name) != "o" and name != "Int64":
+            assert T.convert(_slot("Int64", 1), T.conversion("Int64", name, name, "t")).shape == (1,)
