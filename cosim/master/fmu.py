@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import dataclasses
 import hashlib
 import shutil
 import zipfile
@@ -48,6 +49,7 @@ import numpy as np
 from cosim.errors import BadFMUError, FMUError, FMUSetupError, InputError, WiringError
 from cosim.master import types as T
 from cosim.master.participant import Participant, Port, StopRequest
+from cosim.master.participant import ports as _element_ports
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -709,12 +711,9 @@ def _ports(v, type_: str, shape: tuple[int, ...]) -> list[Port]:
     description = v.description or ""
     if not shape:
         return [Port(v.name, unit, description, type_, v.name, ())]
-    out = []
-    for flat in range(int(np.prod(shape))):
-        index = np.unravel_index(flat, shape)
-        out.append(Port(f"{v.name}[{','.join(str(i + 1) for i in index)}]", unit, description, type_, v.name,
-                        tuple(shape)))
-    return out
+    # the elements "x[1,2]", 1-based and row-major, as cosim.master.participant.ports names them
+    return [dataclasses.replace(p, type=type_, variable=v.name, shape=tuple(shape))
+            for p in _element_ports(v.name, unit, tuple(shape), description)]
 
 
 _FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}

@@ -150,6 +150,9 @@ def test_an_array_takes_its_size_from_its_structural_parameter(probes):
     fmu = FMUParticipant(probes[3, False], "p", step_ns=MS)
     assert [p.name for p in fmu.outputs if p.variable == "y_arr"] == ["y_arr[1]", "y_arr[2]", "y_arr[3]"]
     assert {p.shape for p in fmu.outputs if p.variable == "y_mat"} == {(2, 2)}
+    mat = [p for p in fmu.outputs if p.variable == "y_mat"]
+    assert [p.name for p in mat] == ["y_mat[1,1]", "y_mat[1,2]", "y_mat[2,1]", "y_mat[2,2]"]
+    assert len({(p.type, p.unit, p.description) for p in mat}) == 1 and mat[0].type != ""
     bigger = FMUParticipant(probes[3, False], "p", step_ns=MS, parameters={"n": 4})
     assert len([p for p in bigger.outputs if p.variable == "y_arr"]) == 4
     # this probe's storage has 3 elements: it refuses n = 4 when it initialises (bad input, with its reason)
