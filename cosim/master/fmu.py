@@ -671,10 +671,7 @@ _MAX_EARLY_RETURNS = 1000
 
 def _type_of(v) -> str | None:
     """The FMI 3 type name of a variable, or None for one the master does not carry (Clock)."""
-    name = v.type
-    if name in T.TYPES:
-        return name
-    return T.FMI2_NAMES.get(name)
+    return T.canonical(v.type, None)
 
 
 def _flatten(value):

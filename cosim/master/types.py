@@ -56,12 +56,18 @@ CODES = {name: i for i, name in enumerate(("Float64", "Float32", "Int8", "UInt8"
 _NAMES = {code: name for name, code in CODES.items()}
 
 
-def canonical(type_name: str) -> str:
-    """The FMI 3 name of an FMI 2 or 3 type name ("Real" -> "Float64"); WiringError for others."""
+_RAISE = object()
+
+
+def canonical(type_name: str, default=_RAISE):
+    """The FMI 3 name of an FMI 2 or 3 type name ("Real" -> "Float64"); for others ``default``
+    if given (None: a type the master does not carry, such as Clock), else WiringError."""
     if type_name in TYPES:
         return type_name
     if type_name in FMI2_NAMES:
         return FMI2_NAMES[type_name]
+    if default is not _RAISE:
+        return default
     raise WiringError(f"unknown variable type {type_name!r}; valid: {', '.join(TYPES)}")
 
 

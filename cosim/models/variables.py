@@ -32,19 +32,18 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-#: FMI 3 type names the table uses, with their C storage type (fmucore.h fc_type)
-TYPES = {
-    "Float64": ("double", "FC_FLOAT64"), "Float32": ("float", "FC_FLOAT32"),
-    "Int8": ("int8_t", "FC_INT8"), "UInt8": ("uint8_t", "FC_UINT8"),
-    "Int16": ("int16_t", "FC_INT16"), "UInt16": ("uint16_t", "FC_UINT16"),
-    "Int32": ("int32_t", "FC_INT32"), "UInt32": ("uint32_t", "FC_UINT32"),
-    "Int64": ("int64_t", "FC_INT64"), "UInt64": ("uint64_t", "FC_UINT64"),
-    "Boolean": ("bool", "FC_BOOLEAN"), "String": ("char *", "FC_STRING"),
-    "Binary": ("fc_binary", "FC_BINARY"), "Enumeration": ("int64_t", "FC_ENUMERATION"),
-}
-#: what FMI 2.0 calls the types it has
-FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
-              "Enumeration": "Enumeration"}
+from cosim.master import types as _types
+
+#: the C storage type of each FMI 3 type (fmucore.h)
+_C_TYPES = {"Float64": "double", "Float32": "float", "Int8": "int8_t", "UInt8": "uint8_t", "Int16": "int16_t",
+            "UInt16": "uint16_t", "Int32": "int32_t", "UInt32": "uint32_t", "Int64": "int64_t",
+            "UInt64": "uint64_t", "Boolean": "bool", "String": "char *", "Binary": "fc_binary",
+            "Enumeration": "int64_t"}
+#: FMI 3 type names the table uses, with their C storage type and fmucore.h fc_type, in fc_type's
+#: order (the master's codes of the types, cosim.master.types.CODES)
+TYPES = {name: (_C_TYPES[name], f"FC_{name.upper()}") for name in sorted(_types.CODES, key=_types.CODES.get)}
+#: what FMI 2.0 calls the types it has (the inverse of cosim.master.types.FMI2_NAMES)
+FMI2_TYPES = {fmi3: fmi2 for fmi2, fmi3 in _types.FMI2_NAMES.items()}
 _CAUSALITY = {"independent": "FC_INDEPENDENT", "parameter": "FC_PARAMETER",
               "calculatedParameter": "FC_CALCULATED_PARAMETER", "input": "FC_INPUT", "output": "FC_OUTPUT",
               "local": "FC_LOCAL", "structuralParameter": "FC_STRUCTURAL_PARAMETER"}

@@ -102,3 +102,10 @@ def test_a_conversion_writes_into_the_slot_given_and_only_when_it_succeeds():
     for name in T.CODES:
         if T.slot_kind(name) != "o" and name != "Int64":
             assert T.convert(_slot("Int64", 1), T.conversion("Int64", name, name, "t")).shape == (1,)
+
+
+def test_canonical_names_fmi2_types_and_gives_a_default_for_others_when_asked():
+    assert T.canonical("Real") == "Float64" and T.canonical("UInt16") == "UInt16"
+    assert T.canonical("Clock", None) is None and T.canonical("Integer", None) == "Int32"
+    with pytest.raises(WiringError, match="unknown variable type 'Clock'"):
+        T.canonical("Clock")
