@@ -217,9 +217,9 @@ class FMUParticipant(Participant):
         if unknown:
             raise InputError(f"{self.name}: unknown parameter(s) {unknown}; valid: {sorted(settable)}")
         # structural parameters first: the shapes of the others may depend on them
-        self._structural = {k for k in self.parameters if settable[k].causality == "structuralParameter"}
+        structural = {k for k in self.parameters if settable[k].causality == "structuralParameter"}
         values = {}
-        for name in sorted(self.parameters, key=lambda k: k not in self._structural):
+        for name in sorted(self.parameters, key=lambda k: k not in structural):
             v = settable[name]
             values[name] = self._values(v, self.parameters[name], f"{self.name}: parameter {name}")
         self._parameter_values = values
@@ -250,7 +250,7 @@ class FMUParticipant(Participant):
     def _values(self, v, value, what: str) -> list:
         """A value given for variable v as the flat list its FMI call takes; InputError if it cannot be."""
         type_ = _type_of(v)
-        shape = self._shape(v) if type_ is not None else ()
+        shape = self._shape(v)
         n = int(np.prod(shape)) if shape else 1
         if isinstance(value, np.ndarray):
             value = value.tolist()
@@ -396,11 +396,8 @@ class FMUParticipant(Participant):
         calls = _CALLS[self.fmi_version]
         for name, values in self._parameter_values.items():   # structural parameters first
             v = self._by_name[name]
-            type_ = _type_of(v)
-            if type_ not in calls:
-                raise FMUSetupError(f"{self.name}: parameter {name} is a {type_}, which FMI {self.fmi_version} "
-                                    "has no call for")
-            getattr(fmu, "set" + calls[type_])([v.valueReference], values)
+            # a parameter is of a type the master carries (_check_parameters), each with its call
+            getattr(fmu, "set" + calls[_type_of(v)])([v.valueReference], values)
 
     def initial_inputs(self) -> np.ndarray:
         """Start values of the inputs as slots (what unconnected inputs keep); String and Binary

@@ -40,7 +40,6 @@ TYPES = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UIn
 FMI2_NAMES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
               "Enumeration": "Enumeration"}
 FLOATS = ("Float64", "Float32")
-INTEGERS = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
 #: types whose values are Python objects, not slots
 OBJECTS = ("String", "Binary")
 #: inclusive range of each integer type (Boolean and Enumeration as the slot holds them)

@@ -273,8 +273,7 @@ typedef struct {
     int32_t err_code, err_part;
     int64_t err_k;
     int64_t err_conv;          /* the triple whose conversion failed */
-    int32_t terminated, term_part;   /* a participant asked to end the simulation, in the step at term_k */
-    int64_t term_k;
+    int32_t terminated, term_part;   /* a participant asked to end the simulation (the first to ask) */
 } engine_t;
 
 static int part_get(part_t *p, double *out) {
@@ -334,7 +333,6 @@ static int run_ops(engine_t *e, int64_t from, int64_t to, int64_t k) {
                 if (!e->terminated) {
                     e->terminated = 1;
                     e->term_part = op->part;
-                    e->term_k = k;
                 }
                 rc = E_OK;
             }

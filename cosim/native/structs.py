@@ -7,7 +7,7 @@ K_FMI2, K_FMI3, K_TABLE = 1, 2, 5
 OP_GET, OP_GATHER, OP_SET, OP_STEP, OP_CONVERT = 1, 2, 3, 4, 5
 E_OK, E_SET, E_GET, E_STEP, E_TERMINATE, E_BAD_KIND, E_DISCARD, E_EARLY, E_CONVERT = 0, 1, 2, 3, 4, 6, 9, 10, 11
 #: what each error code means, for messages
-ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep", E_TERMINATE: "terminate request",
+ERRORS = {E_SET: "setting inputs", E_GET: "getting outputs", E_STEP: "doStep",
           E_BAD_KIND: "an unknown participant kind", E_DISCARD: "a discarded step",
           E_EARLY: "early returns without end", E_CONVERT: "a conversion"}
 
@@ -46,7 +46,7 @@ class Engine(c.Structure):
                 ("sections", _i64), ("hyperperiod", c.c_int64), ("master_step_ns", c.c_int64),
                 ("outputs", _d), ("n_outputs", c.c_int64), ("pairs", _i64), ("convs", _i64),
                 ("err_code", c.c_int32), ("err_part", c.c_int32), ("err_k", c.c_int64), ("err_conv", c.c_int64),
-                ("terminated", c.c_int32), ("term_part", c.c_int32), ("term_k", c.c_int64)]
+                ("terminated", c.c_int32), ("term_part", c.c_int32)]
 
 
 def declare(lib) -> None:
