@@ -182,9 +182,9 @@ static int convert(int64_t code, const double *src, double *dst) {
     double x;
     int64_t i = 0;
     uint64_t u = 0;
-    bool negative = false, is_float = kind == 0;
+    bool is_float = kind == 0;
     if (kind == 0) x = *src;
-    else if (kind == 1) { memcpy(&i, src, 8); x = (double)i; negative = i < 0; u = (uint64_t)i; }
+    else if (kind == 1) { memcpy(&i, src, 8); x = (double)i; }
     else { memcpy(&u, src, 8); x = (double)u; }
     if (target == T_BOOL) {
         if (is_float && isnan(x)) return E_CONVERT;
@@ -199,23 +199,21 @@ static int convert(int64_t code, const double *src, double *dst) {
         *dst = (double)y;
         return E_OK;
     }
-    /* integer targets: the value as a sign and a magnitude, checked against the range */
+    /* integer targets: the value as an int64 (kind 1) or, from 2^63 up, a uint64 (kind 2), checked
+     * against the range */
     if (is_float) {
         if (!isfinite(x)) return E_CONVERT;
         double r = nearbyint(x);              /* ties to even in the default rounding mode */
         if (r < -9223372036854775808.0 || r >= 18446744073709551616.0) return E_CONVERT;
-        negative = r < 0.0;
-        if (negative) { i = (int64_t)r; u = (uint64_t)i; }
-        else if (r >= 9223372036854775808.0) { u = (uint64_t)r; }
-        else { i = (int64_t)r; u = (uint64_t)i; }
-        kind = negative || r < 9223372036854775808.0 ? 1 : 2;
+        if (r >= 9223372036854775808.0) { u = (uint64_t)r; kind = 2; }
+        else { i = (int64_t)r; kind = 1; }
     }
     if (kind == 2 && u > (uint64_t)INT64_MAX) {       /* only UInt64 holds it */
         if (target != T_U64) return E_CONVERT;
         memcpy(dst, &u, 8);
         return E_OK;
     }
-    if (kind == 2) { i = (int64_t)u; negative = false; }
+    if (kind == 2) i = (int64_t)u;
     int64_t lo, hi;
     switch (target) {
     case T_I8: lo = INT8_MIN; hi = INT8_MAX; break;
