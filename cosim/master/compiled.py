@@ -168,10 +168,10 @@ class CompiledLoop:
         self.engine.err_code = S.E_OK
         return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
 
-    def termination(self) -> tuple[list[str], str]:
+    def termination(self) -> tuple[str, str]:
         """Who asked to end the simulation (after :meth:`run` set ``engine.terminated``), and how."""
         p = self.system.participants[self.engine.term_part]
-        return [p.name], getattr(p, "stop_detail", "")
+        return p.name, getattr(p, "stop_detail", "")
 
     def failure(self) -> Exception:
         e = self.engine

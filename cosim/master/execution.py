@@ -221,8 +221,8 @@ class Execution:
                 reason, faulted = f"fault: {exc}", True
                 self._event(self._t, "error", str(exc))
             if self._terminated_by is not None and not faulted:
-                names, detail = self._terminated_by
-                reason = f"terminated by {', '.join(names)} at t = {self._t * 1e-9:.9g} s"
+                name, detail = self._terminated_by
+                reason = f"terminated by {name} at t = {self._t * 1e-9:.9g} s"
                 self._event(self._t, "info", f"{reason} ({detail})")
             elif self._interrupted_at is not None and not faulted:
                 reason = "interrupted"
@@ -263,6 +263,7 @@ class Execution:
         H = sysm.hyperperiod
         every = self.progress_every
         progress = self.progress
+        poll = self._poll if self.inputs else None
         k, t = 0, 0
         while k < n_steps:
             if self._interrupted:
@@ -273,9 +274,8 @@ class Execution:
             for obs, stride in sampled:
                 if k % stride == 0:
                     obs.sample(t, k % H)
-            for inp, stride in self.inputs:
-                if k % stride == 0:
-                    inp.poll(t)
+            if poll is not None:
+                poll(k)
             request = None
             for do_step, step_ns in plan[3]:
                 try:
@@ -286,7 +286,7 @@ class Execution:
             t += dt
             self._k, self._t = k, t
             if request is not None:
-                self._terminated_by = ([request.participant], request.detail)
+                self._terminated_by = (request.participant, request.detail)
                 break
             if progress is not None and k % every == 0:
                 progress(t)
@@ -351,7 +351,8 @@ class Execution:
             loop.inputs(0)
         instant(0, outputs.copy(), seen)
         k = 0
-        self._poll(k, n_steps)
+        if n_steps and not self._interrupted:
+            self._poll(k)
         while k < n_steps:
             if self._interrupted:
                 self._interrupted_at = k
@@ -360,15 +361,8 @@ class Execution:
             for s in strides:
                 end = min(end, (k // s + 1) * s)
             done = loop.run(k, end - k)
-            seen = set()
-            if loop.engine.terminated:
-                deliver(k + 1, loop.rows[:done - 1])
-                k += done
-                self._k, self._t = k, k * dt
-                self._terminated_by = loop.termination()
-                instant(k, outputs.copy(), seen)
-                break
-            if done < end - k:
+            terminated = bool(loop.engine.terminated)
+            if done < end - k and not terminated:
                 # the rows written are complete exchanges; the failure was in the steps at
                 # k + done or in the exchange after them (err_k says which). An observer that
                 # stops the run in those rows stopped it first.
@@ -379,10 +373,17 @@ class Execution:
             deliver(k + 1, loop.rows[:done - 1])
             k += done
             self._k, self._t = k, k * dt
+            seen = set()
+            if terminated:
+                # the exchange after the step that asked is the run's last: no pass 3, no inputs
+                self._terminated_by = loop.termination()
+                instant(k, outputs.copy(), seen)
+                break
             if k < n_steps and not self._interrupted:
                 loop.inputs(k)
             instant(k, outputs.copy(), seen)
-            self._poll(k, n_steps)
+            if k < n_steps and not self._interrupted:
+                self._poll(k)
             if self.progress is not None and k % self.progress_every == 0:
                 self.progress(k * dt)
         # the state at the end is exchanged; observers that were not called live at it see it now
@@ -390,12 +391,12 @@ class Execution:
             if not is_block and id(obs) not in seen:
                 obs.sample(k * dt, k % H)
 
-    def _poll(self, k: int, n_steps: int) -> None:
-        """The inputs due at master step k, as the Python loop polls them (before the steps from k)."""
-        if k < n_steps and not self._interrupted:
-            for inp, stride in self.inputs:
-                if k % stride == 0:
-                    inp.poll(k * self.system.master_step_ns)
+    def _poll(self, k: int) -> None:
+        """The inputs due at master step k (after its exchange and observers, before the steps from k)."""
+        t = k * self.system.master_step_ns
+        for inp, stride in self.inputs:
+            if k % stride == 0:
+                inp.poll(t)
 
     def _choose_engine(self):
         """The CompiledLoop to run, or None for the Python loop; sets ``engine`` and ``engine_note``."""
