@@ -441,16 +441,13 @@ class FMUParticipant(Participant):
         FMUError if the FMU refuses the value.
         """
         tunable = sorted(v.name for v in self.model_description.modelVariables
-                         if v.causality == "parameter" and v.variability == "tunable" and v.type in ("Real", "Float64"))
+                         if v.causality == "parameter" and v.variability == "tunable" and _type_of(v) == "Float64")
         if name not in tunable:
             raise InputError(f"{self.name}: {name!r} is not a tunable Float64 parameter; tunable: "
                              f"{', '.join(tunable) or 'none'}")
         vr = [self._by_name[name].valueReference]
         try:
-            if self.fmi_version == "2.0":
-                self._fmu.setReal(vr, [float(value)])
-            else:
-                self._fmu.setFloat64(vr, [float(value)])
+            getattr(self._fmu, "set" + _CALLS[self.fmi_version]["Float64"])(vr, [float(value)])
         except Exception as exc:
             raise self._error(f"setting {name} = {value!r}", self._t_ns, exc) from None
 
