@@ -515,8 +515,7 @@ class FMUParticipant(Participant):
                 self._t_ns = t_ns + dt_ns
                 raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
             if status == 2:
-                raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi3Discard) without asking "
-                                             "to terminate; a fixed-step master cannot redo it"))
+                raise self._discard_error(t_ns, " (fmi3Discard)")
         if status > 1:
             raise self._status_error("doStep", t_ns)
         self._t_ns = t_ns + dt_ns
@@ -534,8 +533,7 @@ class FMUParticipant(Participant):
         while self._flags[2].value and not self._flags[1].value and self._flags[3].value < t_end:
             tries += 1
             if tries > _MAX_EARLY_RETURNS:
-                raise FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
-                                             f"row without reaching t = {t_end:.9g} s"))
+                raise self._early_error(t_ns, f"t = {t_end:.9g} s")
             self.early_returns += 1
             last = self._flags[3].value
             status = self._do_step(*self._step_args, last, t_end - last, *self._step_tail)
@@ -549,8 +547,7 @@ class FMUParticipant(Participant):
         if self._boolean_status(self._step_args[0], 3, ctypes.byref(flag)) <= 1 and flag.value:   # fmi2Terminated
             self._t_ns = t_ns + dt_ns
             raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
-        raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi2Discard) without asking to "
-                                     "terminate; a fixed-step master cannot redo it"))
+        raise self._discard_error(t_ns, " (fmi2Discard)")
 
     @property
     def compiled_refusal(self) -> str | None:
@@ -595,11 +592,9 @@ class FMUParticipant(Participant):
             if code in calls:
                 return self._status_error(calls[code][int(st.err_group)], t_ns)
             if code == S.E_DISCARD:
-                return FMUError(self._message("doStep", t_ns, "it discarded the step without asking to terminate; "
-                                              "a fixed-step master cannot redo it"))
+                return self._discard_error(t_ns)
             if code == S.E_EARLY:
-                return FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
-                                              "row without reaching the end of the step"))
+                return self._early_error(t_ns, "the end of the step")
             if code == S.E_STEP:
                 return self._status_error("doStep", t_ns)
             return FMUError(f"{self.name}: {S.ERRORS.get(code, 'kernel error')} at t = {t_ns * 1e-9:.6f} s")
@@ -613,6 +608,16 @@ class FMUParticipant(Participant):
 
     def _status_error(self, function: str, t_ns: int) -> FMUError:
         return self._error(function, t_ns, "returned an error status")
+
+    def _discard_error(self, t_ns: int, which: str = "") -> FMUError:
+        """A discarded step the FMU did not ask to end with (``which``: " (fmi2Discard)" or "")."""
+        return FMUError(self._message("doStep", t_ns, f"it discarded the step{which} without asking to terminate; "
+                                      "a fixed-step master cannot redo it"))
+
+    def _early_error(self, t_ns: int, end: str) -> FMUError:
+        """Too many early returns in a row short of ``end`` (where the step should have reached)."""
+        return FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a row "
+                                      f"without reaching {end}"))
 
     # -- end ----------------------------------------------------------------------------
     def terminate(self) -> None:
