@@ -554,12 +554,23 @@ def _object_gatherer(gather, slot, objects):
 
 
 def _object_getter(participant, objects, offset: int):
-    """get_outputs followed by the copy of the participant's String and Binary outputs into ``objects``."""
-    get, source, n = participant.get_outputs, participant.object_out, len(participant.outputs)
+    """get_outputs followed by the copy of the participant's String and Binary outputs into ``objects``
+    (the other slots of ``objects`` stay None)."""
+    get, source = participant.get_outputs, participant.object_out
+    # the runs of consecutive object outputs (an FMU groups them by type: one run)
+    runs = []
+    for j, port in enumerate(participant.outputs):
+        if port.type in T.OBJECTS:
+            if runs and runs[-1][1] == j:
+                runs[-1][1] = j + 1
+            else:
+                runs.append([j, j + 1])
+    runs = [(offset + a, offset + b, a, b) for a, b in runs]
 
     def get_with_objects(view):
         get(view)
-        objects[offset:offset + n] = source
+        for first, end, a, b in runs:
+            objects[first:end] = source[a:b]
     return get_with_objects
 
 

@@ -189,6 +189,7 @@ class FMUParticipant(Participant):
         self.object_ports = any(p.type in T.OBJECTS for p in self.inputs + self.outputs)
         if self.object_ports:
             self.object_in = [None] * len(self.inputs)
+        if any(p.type in T.OBJECTS for p in self.outputs):    # only then has an exchange objects to copy out
             self.object_out = [None] * len(self.outputs)
         self.feedthrough = _has_feedthrough(md)
 
