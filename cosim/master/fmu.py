@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import dataclasses
 import hashlib
 import shutil
 import zipfile
@@ -48,6 +49,7 @@ import numpy as np
 from cosim.errors import BadFMUError, FMUError, FMUSetupError, InputError, WiringError
 from cosim.master import types as T
 from cosim.master.participant import Participant, Port, StopRequest
+from cosim.master.participant import ports as _element_ports
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -187,6 +189,7 @@ class FMUParticipant(Participant):
         self.object_ports = any(p.type in T.OBJECTS for p in self.inputs + self.outputs)
         if self.object_ports:
             self.object_in = [None] * len(self.inputs)
+        if any(p.type in T.OBJECTS for p in self.outputs):    # only then has an exchange objects to copy out
             self.object_out = [None] * len(self.outputs)
         self.feedthrough = _has_feedthrough(md)
 
@@ -215,9 +218,9 @@ class FMUParticipant(Participant):
         if unknown:
             raise InputError(f"{self.name}: unknown parameter(s) {unknown}; valid: {sorted(settable)}")
         # structural parameters first: the shapes of the others may depend on them
-        self._structural = {k for k in self.parameters if settable[k].causality == "structuralParameter"}
+        structural = {k for k in self.parameters if settable[k].causality == "structuralParameter"}
         values = {}
-        for name in sorted(self.parameters, key=lambda k: k not in self._structural):
+        for name in sorted(self.parameters, key=lambda k: k not in structural):
             v = settable[name]
             values[name] = self._values(v, self.parameters[name], f"{self.name}: parameter {name}")
         self._parameter_values = values
@@ -248,7 +251,7 @@ class FMUParticipant(Participant):
     def _values(self, v, value, what: str) -> list:
         """A value given for variable v as the flat list its FMI call takes; InputError if it cannot be."""
         type_ = _type_of(v)
-        shape = self._shape(v) if type_ is not None else ()
+        shape = self._shape(v)
         n = int(np.prod(shape)) if shape else 1
         if isinstance(value, np.ndarray):
             value = value.tolist()
@@ -394,11 +397,8 @@ class FMUParticipant(Participant):
         calls = _CALLS[self.fmi_version]
         for name, values in self._parameter_values.items():   # structural parameters first
             v = self._by_name[name]
-            type_ = _type_of(v)
-            if type_ not in calls:
-                raise FMUSetupError(f"{self.name}: parameter {name} is a {type_}, which FMI {self.fmi_version} "
-                                    "has no call for")
-            getattr(fmu, "set" + calls[type_])([v.valueReference], values)
+            # a parameter is of a type the master carries (_check_parameters), each with its call
+            getattr(fmu, "set" + calls[_type_of(v)])([v.valueReference], values)
 
     def initial_inputs(self) -> np.ndarray:
         """Start values of the inputs as slots (what unconnected inputs keep); String and Binary
@@ -442,16 +442,13 @@ class FMUParticipant(Participant):
         FMUError if the FMU refuses the value.
         """
         tunable = sorted(v.name for v in self.model_description.modelVariables
-                         if v.causality == "parameter" and v.variability == "tunable" and v.type in ("Real", "Float64"))
+                         if v.causality == "parameter" and v.variability == "tunable" and _type_of(v) == "Float64")
         if name not in tunable:
             raise InputError(f"{self.name}: {name!r} is not a tunable Float64 parameter; tunable: "
                              f"{', '.join(tunable) or 'none'}")
         vr = [self._by_name[name].valueReference]
         try:
-            if self.fmi_version == "2.0":
-                self._fmu.setReal(vr, [float(value)])
-            else:
-                self._fmu.setFloat64(vr, [float(value)])
+            getattr(self._fmu, "set" + _CALLS[self.fmi_version]["Float64"])(vr, [float(value)])
         except Exception as exc:
             raise self._error(f"setting {name} = {value!r}", self._t_ns, exc) from None
 
@@ -519,8 +516,7 @@ class FMUParticipant(Participant):
                 self._t_ns = t_ns + dt_ns
                 raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
             if status == 2:
-                raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi3Discard) without asking "
-                                             "to terminate; a fixed-step master cannot redo it"))
+                raise self._discard_error(t_ns, " (fmi3Discard)")
         if status > 1:
             raise self._status_error("doStep", t_ns)
         self._t_ns = t_ns + dt_ns
@@ -538,8 +534,7 @@ class FMUParticipant(Participant):
         while self._flags[2].value and not self._flags[1].value and self._flags[3].value < t_end:
             tries += 1
             if tries > _MAX_EARLY_RETURNS:
-                raise FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
-                                             f"row without reaching t = {t_end:.9g} s"))
+                raise self._early_error(t_ns, f"t = {t_end:.9g} s")
             self.early_returns += 1
             last = self._flags[3].value
             status = self._do_step(*self._step_args, last, t_end - last, *self._step_tail)
@@ -553,8 +548,7 @@ class FMUParticipant(Participant):
         if self._boolean_status(self._step_args[0], 3, ctypes.byref(flag)) <= 1 and flag.value:   # fmi2Terminated
             self._t_ns = t_ns + dt_ns
             raise StopRequest(self.name, t_ns + dt_ns, self.stop_detail)
-        raise FMUError(self._message("doStep", t_ns, "it discarded the step (fmi2Discard) without asking to "
-                                     "terminate; a fixed-step master cannot redo it"))
+        raise self._discard_error(t_ns, " (fmi2Discard)")
 
     @property
     def compiled_refusal(self) -> str | None:
@@ -599,11 +593,9 @@ class FMUParticipant(Participant):
             if code in calls:
                 return self._status_error(calls[code][int(st.err_group)], t_ns)
             if code == S.E_DISCARD:
-                return FMUError(self._message("doStep", t_ns, "it discarded the step without asking to terminate; "
-                                              "a fixed-step master cannot redo it"))
+                return self._discard_error(t_ns)
             if code == S.E_EARLY:
-                return FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a "
-                                              "row without reaching the end of the step"))
+                return self._early_error(t_ns, "the end of the step")
             if code == S.E_STEP:
                 return self._status_error("doStep", t_ns)
             return FMUError(f"{self.name}: {S.ERRORS.get(code, 'kernel error')} at t = {t_ns * 1e-9:.6f} s")
@@ -617,6 +609,16 @@ class FMUParticipant(Participant):
 
     def _status_error(self, function: str, t_ns: int) -> FMUError:
         return self._error(function, t_ns, "returned an error status")
+
+    def _discard_error(self, t_ns: int, which: str = "") -> FMUError:
+        """A discarded step the FMU did not ask to end with (``which``: " (fmi2Discard)" or "")."""
+        return FMUError(self._message("doStep", t_ns, f"it discarded the step{which} without asking to terminate; "
+                                      "a fixed-step master cannot redo it"))
+
+    def _early_error(self, t_ns: int, end: str) -> FMUError:
+        """Too many early returns in a row short of ``end`` (where the step should have reached)."""
+        return FMUError(self._message("doStep", t_ns, f"it returned early {_MAX_EARLY_RETURNS} times in a row "
+                                      f"without reaching {end}"))
 
     # -- end ----------------------------------------------------------------------------
     def terminate(self) -> None:
@@ -669,10 +671,7 @@ _MAX_EARLY_RETURNS = 1000
 
 def _type_of(v) -> str | None:
     """The FMI 3 type name of a variable, or None for one the master does not carry (Clock)."""
-    name = v.type
-    if name in T.TYPES:
-        return name
-    return T.FMI2_NAMES.get(name)
+    return T.canonical(v.type, None)
 
 
 def _flatten(value):
@@ -709,12 +708,9 @@ def _ports(v, type_: str, shape: tuple[int, ...]) -> list[Port]:
     description = v.description or ""
     if not shape:
         return [Port(v.name, unit, description, type_, v.name, ())]
-    out = []
-    for flat in range(int(np.prod(shape))):
-        index = np.unravel_index(flat, shape)
-        out.append(Port(f"{v.name}[{','.join(str(i + 1) for i in index)}]", unit, description, type_, v.name,
-                        tuple(shape)))
-    return out
+    # the elements "x[1,2]", 1-based and row-major, as cosim.master.participant.ports names them
+    return [dataclasses.replace(p, type=type_, variable=v.name, shape=tuple(shape))
+            for p in _element_ports(v.name, unit, tuple(shape), description)]
 
 
 _FMI2_ROUTES: dict[bytes, "FMUParticipant"] = {}
