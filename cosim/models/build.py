@@ -76,8 +76,9 @@ def build_inputs(model) -> list[Path]:
     """Every file whose change makes a model's built FMUs stale: the C sources (the core's and the
     model's), the Python modules its table and resources come from, and what the model adds."""
     c_files = sorted(CORE_DIR.glob("*.[ch]")) + sorted((ROOT / model.spec.source_dir).glob("*.[ch]"))
-    modules = [Path(V.__file__), Path(__file__)] + [Path(sys.modules[name].__file__) for name in model.modules
-                                                    if name in sys.modules]
+    from cosim.master import types as T       # the type codes and names the variable tables take
+    modules = [Path(V.__file__), Path(T.__file__), Path(__file__)]
+    modules += [Path(sys.modules[name].__file__) for name in model.modules if name in sys.modules]
     return c_files + modules + list(model.extra_inputs())
 
 
