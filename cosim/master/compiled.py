@@ -168,6 +168,11 @@ class CompiledLoop:
         self.engine.err_code = S.E_OK
         return int(self.lib.cosim_run(self._ref, k0, n, self.rows.ctypes.data))
 
+    def failed(self) -> bool:
+        """Whether the last :meth:`run` stopped on an error (also in a step where a participant asked to
+        end the run: the error wins)."""
+        return self.engine.err_code != S.E_OK
+
     def termination(self) -> tuple[str, str]:
         """Who asked to end the simulation (after :meth:`run` set ``engine.terminated``), and how."""
         p = self.system.participants[self.engine.term_part]

@@ -361,8 +361,7 @@ class Execution:
             for s in strides:
                 end = min(end, (k // s + 1) * s)
             done = loop.run(k, end - k)
-            terminated = bool(loop.engine.terminated)
-            if done < end - k and not terminated:
+            if loop.failed():
                 # the rows written are complete exchanges; the failure was in the steps at
                 # k + done or in the exchange after them (err_k says which). An observer that
                 # stops the run in those rows stopped it first.
@@ -374,7 +373,7 @@ class Execution:
             k += done
             self._k, self._t = k, k * dt
             seen = set()
-            if terminated:
+            if loop.engine.terminated:
                 # the exchange after the step that asked is the run's last: no pass 3, no inputs
                 self._terminated_by = loop.termination()
                 instant(k, outputs.copy(), seen)

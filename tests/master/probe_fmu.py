@@ -6,7 +6,8 @@ compute them independently (:func:`expected`); its ``e_*`` outputs echo its
 probes shows what crossed each connection. Parameters: ``stop_at`` (s, 0:
 never) asks to end the simulation in the first step that reaches it;
 ``early_at`` (s, 0: never; FMI 3 only) makes the step that crosses it return
-early there; ``n`` (FMI 3, a structural parameter) is the size of ``y_arr`` and
+early there; ``fail_at`` (s, 0: never) makes the first step that reaches it
+fail; ``n`` (FMI 3, a structural parameter) is the size of ``y_arr`` and
 ``x_arr`` (3: the only size this FMU's storage has; another is refused when it
 initialises). The C is tests/master/probe/probe.c, built by the project's
 FMU build (cosim.models.build) like the project's own FMUs.
@@ -33,6 +34,8 @@ def _blocks(objects: bool = True):
                  "ask to end the simulation in the step that reaches this time (0: never)", 0.0, unit="s"),
            Block("early_at", "Float64", "parameter", "fixed",
                  "return early at this time from the step that crosses it (FMI 3; 0: never)", 0.0, unit="s"),
+           Block("fail_at", "Float64", "parameter", "fixed",
+                 "return an error from the first step that reaches this time (0: never)", 0.0, unit="s"),
            Block("n", "UInt64", "structuralParameter", "fixed", "size of y_arr and x_arr", N_ARR, fmi2=False)]
     for key, t in kinds:
         enum = "Mode" if t == "Enumeration" else None

@@ -118,6 +118,22 @@ def test_a_stop_the_fmu_asks_for_ends_the_run_normally_with_its_last_sample(prob
     assert any(m.startswith("terminated by a at t = 0.011 s") for m in events)
 
 
+def test_a_failure_in_the_step_another_fmu_asks_to_stop_in_is_a_fault_on_both_engines(probes, tmp_path):
+    """a asks to end the run in the step from 10 ms, b fails in the same step: the failure wins, and the
+    log holds the exchanges up to 10 ms on both engines (the compiled engine once took the stop's path
+    and handed the observers rows that were never written)."""
+    results = {}
+    for engine in ("python", "compiled"):
+        log = tmp_path / f"{engine}.mcap"
+        system = _pair(probes[3, False], a_params={"stop_at": 0.0105}, b_params={"fail_at": 0.0105})
+        result = Execution(system, [Recorder(log)], engine=engine).run(50 * MS)
+        assert result.faulted and "failing as asked" in result.stop_reason, (engine, result.stop_reason)
+        assert "terminated" not in result.stop_reason
+        results[engine] = (result.t_end_ns, [t for t, _ in _ros2_messages(log, "/a")])
+    assert results["python"] == results["compiled"]
+    assert results["compiled"][1][-1] <= 10 * MS
+
+
 @pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_an_early_return_is_completed_and_changes_nothing_on_the_grid(probes, engine):
     plain = _pair(probes[3, False])

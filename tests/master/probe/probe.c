@@ -31,8 +31,10 @@ static fc_status exit_initialization(fc_instance *x)
 {
     const probe_values *v = VALUES(x);
     const char *fn = x->fn;
-    if (!(isfinite(v->stop_at) && v->stop_at >= 0.0 && isfinite(v->early_at) && v->early_at >= 0.0)) {
-        fc_error(x, fn, "stop_at = %g s and early_at = %g s must be 0 or positive", v->stop_at, v->early_at);
+    if (!(isfinite(v->stop_at) && v->stop_at >= 0.0 && isfinite(v->early_at) && v->early_at >= 0.0
+          && isfinite(v->fail_at) && v->fail_at >= 0.0)) {
+        fc_error(x, fn, "stop_at = %g s, early_at = %g s and fail_at = %g s must be 0 or positive", v->stop_at,
+                 v->early_at, v->fail_at);
         return FC_ERROR;
     }
 #if PRB_FMI_VERSION == 3
@@ -100,6 +102,10 @@ static fc_status do_step(fc_instance *x, double t, double h, fc_step_result *res
         result->early_return = true;
         result->last_time = v->early_at;
         return FC_OK;
+    }
+    if (v->fail_at > 0.0 && t + h >= v->fail_at - eps) {
+        fc_error(x, x->fn, "failing as asked (fail_at = %g s) in the step from t = %g s", v->fail_at, t);
+        return FC_ERROR;
     }
     if (v->stop_at > 0.0 && t + h >= v->stop_at - eps)
         result->terminate = true;
